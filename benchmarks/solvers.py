@@ -1,4 +1,4 @@
-"""Value and policy iteration: rlcourse against QuantEcon and pymdptoolbox, and the bandwidth bound.
+"""Value, policy and modified policy iteration: rlcourse against QuantEcon and pymdptoolbox, and the bandwidth bound.
 
 Problems: noisy grid worlds (:func:`rlcourse.examples.grid_world`, the 4x3
 world's rules, +1 and -1 exits in the top-right corner, living reward
@@ -50,6 +50,19 @@ never stops; it is then timed again for rlcourse's number of rounds
 hundreds of rounds in every package (over an hour), so there all of them
 are timed on their first ``LARGE_PI_ROUNDS`` rounds (rows ``pi*``).
 
+Modified policy iteration (rows ``mpi``) does ``MPI_K = 20`` evaluation
+sweeps of the greedy policy per improvement in both packages that have it,
+starting from ``v = 0``, under the same guarantee ``||v - v*||_inf <= tol``:
+rlcourse's ``modified_policy_iteration(k=20, tol)`` stops when
+``||T v - v|| <= tol (1 - gamma) / gamma`` and returns ``T v``; QuantEcon's
+``DiscreteDP.modified_policy_iteration(k=20, epsilon=2 tol)`` stops when
+``span(T v - v) < epsilon (1 - beta) / beta`` and returns ``T v`` shifted by
+the midrange of ``T v - v`` times ``beta / (1 - beta)``, which it documents
+(and the MacQueen bounds give) as within ``epsilon / 2``.  pymdptoolbox's
+``PolicyIterationModified`` has no fixed ``k`` (it evaluates each policy
+to a tolerance) and a span rule without a bound on the values, so it is
+not run.
+
 Each measurement runs in its own process (so that its peak RSS is its own
 and a hopeless one can be stopped at the time budget), twice, interleaved
 with the other packages' (so that a change of the machine's load hits all
@@ -60,14 +73,25 @@ best time kept.  Only the solve is timed, not building the problem (nor
 QuantEcon's numba compilation, done on a tiny problem first).
 
 The bandwidth bound is the time to read ``P`` once per sweep at the memory
-bandwidth measured by a large ``numpy.copyto`` (counted as bytes read plus
-bytes written, the STREAM convention): ``sweeps * bytes(P_cont) / bandwidth``
-for value iteration (``bytes`` = CSR data, column indices and row pointers),
-and ``rounds * (bytes(P_cont) + bytes(P_pi)) / bandwidth`` for policy
-iteration, a loose lower bound (each round reads ``P`` for the improvement
-and ``P_pi`` at least once for the evaluation).
+bandwidth measured by a large ``numpy.copyto`` (512 MiB into an array whose
+pages are already mapped, counted as bytes read plus bytes written, the
+STREAM convention; best of 5, measured before the first problem and again
+before each problem, and every bound uses the best figure measured so far,
+so a slow moment of the machine cannot loosen it):
+``sweeps * bytes(P_cont) / bandwidth`` for value iteration (``bytes`` = CSR
+data, column indices and row pointers: what rlcourse's sweep reads of
+``P``; it also reads ``R`` and ``v``, which the bound leaves out),
+``rounds * (bytes(P_cont) + bytes(P_pi)) / bandwidth`` for policy iteration,
+a loose lower bound (each round reads ``P`` for the improvement and
+``P_pi`` at least once for the evaluation), and ``(n * bytes(P_cont) +
+(n - 1) * k * bytes(P_pi)) / bandwidth`` for ``n`` improvements of modified
+policy iteration, with ``bytes(P_pi) = bytes(P_cont) / A``.  For context the
+header also prints how fast one core merely *reads* a large array
+(``np.dot`` of two 256 MiB arrays): on the course's 2-core machines that is
+about 14 GB/s against a copy figure of 22 to 25 GB/s, so merely reading
+``P`` takes one core 1.6 to 1.8 times the bound.
 
-Run with ``python -m benchmarks.solvers`` (about 20 minutes, most of it in
+Run with ``python -m benchmarks.solvers`` (about 25 minutes, most of it in
 the 10^6-state problem and in the peers' hopeless policy iterations, cut at
 the time budget); ``--quick`` leaves out the 10^6-state grid.
 """
@@ -96,6 +120,8 @@ TOL = 1e-6
 BUDGET_SECONDS = 120.0  # per process (all its repeats); past it the process is stopped
 REPEAT_SECONDS = 20.0  # a process stops repeating once this much has been spent
 LARGE_PI_ROUNDS = 3  # policy iteration rounds timed at 10^6 states
+MPI_K = 20  # evaluation sweeps per improvement in modified policy iteration (QuantEcon's default)
+METHODS = ("vi", "pi", "mpi")
 
 PROBLEMS = {
     "grid 10x10": ("grid", 10),
@@ -199,7 +225,7 @@ def worker(spec: dict) -> dict:
     S = mdp.n_states
 
     if package.startswith("rlcourse"):
-        from rlcourse.dp import policy_iteration, value_iteration
+        from rlcourse.dp import modified_policy_iteration, policy_iteration, value_iteration
 
         if package == "rlcourse-dense":
             mdp = mdp.to_dense()
@@ -207,6 +233,8 @@ def worker(spec: dict) -> dict:
         def solve():
             if method == "vi":
                 r = value_iteration(mdp, tol=TOL, max_iter=1_000_000)
+            elif method == "mpi":
+                r = modified_policy_iteration(mdp, k=MPI_K, tol=TOL, max_iter=1_000_000)
             else:
                 with warnings.catch_warnings():
                     warnings.simplefilter("ignore" if rounds else "error")
@@ -219,15 +247,20 @@ def worker(spec: dict) -> dict:
         warm = quantecon_problem(build_mdp("grid", 3))  # compile its numba functions before timing
         warm.value_iteration(v_init=np.zeros(warm.num_states), epsilon=1e-3, max_iter=100)
         warm.policy_iteration(v_init=np.zeros(warm.num_states), max_iter=100)
+        warm.modified_policy_iteration(v_init=np.zeros(warm.num_states), epsilon=1e-3, max_iter=100, k=MPI_K)
 
         def solve():  # S + 1 states: the last one is the absorbing state after the terminals
             if method == "vi":
                 r = ddp.value_iteration(v_init=np.zeros(S + 1), epsilon=2 * TOL, max_iter=1_000_000)
+            elif method == "mpi":
+                r = ddp.modified_policy_iteration(v_init=np.zeros(S + 1), epsilon=2 * TOL, max_iter=1_000_000, k=MPI_K)
             else:
                 r = ddp.policy_iteration(v_init=np.zeros(S + 1), max_iter=rounds or 100_000)
             return np.asarray(r.v)[:S], int(r.num_iter)
 
     elif package == "pymdptoolbox":
+        if method == "mpi":
+            return {"skipped": "no fixed-k MPI (evaluates each policy to a tolerance; span rule, no bound on v)"}
         if method == "pi" and 8 * (S + 1) ** 2 > 8 * 2**30:
             return {"skipped": f"evaluates each policy with a dense (S, S) matrix: {8 * (S + 1) ** 2 / 1e12:.0f} TB"}
         mdp_module, SupNormValueIteration = _patched_mdptoolbox()
@@ -325,15 +358,29 @@ def run_worker(spec: dict, budget: float) -> dict:
 
 
 def copy_bandwidth(nbytes: int = 2**29, repeat: int = 5) -> float:
-    """Bytes per second moved by ``np.copyto`` of a large array (read + write)."""
+    """Bytes per second moved by ``np.copyto`` of a large array (read + write), best of ``repeat``.
+
+    Both arrays are written before timing, so no copy pays for mapping fresh pages.
+    """
     src = np.ones(nbytes // 8)
-    dst = np.empty_like(src)
+    dst = np.ones_like(src)
     best = np.inf
     for _ in range(repeat):
         t = time.perf_counter()
         np.copyto(dst, src)
         best = min(best, time.perf_counter() - t)
     return 2 * nbytes / best
+
+
+def read_bandwidth(nbytes: int = 2**29, repeat: int = 5) -> float:
+    """Bytes per second read by ``np.dot`` of two large arrays (``nbytes`` in all), best of ``repeat``."""
+    a, b = np.ones(nbytes // 16), np.ones(nbytes // 16)
+    best = np.inf
+    for _ in range(repeat):
+        t = time.perf_counter()
+        np.dot(a, b)
+        best = min(best, time.perf_counter() - t)
+    return nbytes / best
 
 
 def available(package: str) -> str | None:
@@ -375,8 +422,10 @@ def main(argv: list[str] | None = None) -> None:
     print(f"load average before: {' '.join(f'{x:.2f}' for x in os.getloadavg())}")
     print(f"numpy {numpy.__version__}, scipy {scipy.__version__}; peers: "
           + ", ".join(f"{p} {v}" if v else f"{p} NOT INSTALLED (skipped; pip install .[bench])" for p, v in versions.items()))
-    bandwidth = copy_bandwidth()
-    print(f"memory bandwidth (np.copyto of 512 MiB, read + write): {bandwidth / 1e9:.1f} GB/s")
+    bandwidths = [copy_bandwidth()]
+    print(f"memory bandwidth (np.copyto of 512 MiB, read + write, best of 5): {bandwidths[0] / 1e9:.1f} GB/s; "
+          f"measured again before each problem, the bounds use the best so far")
+    print(f"for context, one core reading (np.dot of two 256 MiB arrays): {read_bandwidth() / 1e9:.1f} GB/s")
     print(f"gamma = {GAMMA}, tol = {TOL:g} (sup-norm error of VI's values), single-threaded, best of "
           f"{args.trials} interleaved processes x up to {args.repeat} runs, budget {args.budget:.0f} s per process\n")
 
@@ -389,7 +438,11 @@ def main(argv: list[str] | None = None) -> None:
             kind, size = PROBLEMS[problem]
             small = kind == "frozenlake" or size <= 10  # a dense P of 10^4 states would take 3.2 GB
             packages = ["rlcourse"] + (["rlcourse-dense"] if small else []) + [p for p in PEERS if versions[p]]
-            for method in ("vi", "pi"):
+            bandwidths.append(copy_bandwidth())
+            bandwidth = max(bandwidths)
+            print(f"{problem}: memory bandwidth now {bandwidths[-1] / 1e9:.1f} GB/s, bounds at {bandwidth / 1e9:.1f} GB/s",
+                  flush=True)
+            for method in METHODS:
                 # At 10^6 states a full policy iteration takes every package far past the budget
                 # (hundreds of rounds): there, all of them run the same first few rounds.
                 rounds = LARGE_PI_ROUNDS if method == "pi" and kind == "grid" and size >= 1000 else None
@@ -416,9 +469,14 @@ def main(argv: list[str] | None = None) -> None:
                     iters = str(r.get("iterations", ""))
                     bound = ratio_bound = rl_peer = ""
                     if label == "rlcourse" and "best" in r:
-                        sweeps = r["iterations"]
+                        n = r["iterations"]
                         p_bytes = r["p_bytes"]
-                        read = sweeps * p_bytes if method == "vi" else sweeps * (p_bytes + p_bytes / r["A"])
+                        if method == "vi":
+                            read = n * p_bytes
+                        elif method == "pi":
+                            read = n * (p_bytes + p_bytes / r["A"])
+                        else:  # n backups of T and k sweeps of T_pi after each but the last
+                            read = n * p_bytes + (n - 1) * MPI_K * p_bytes / r["A"]
                         b = read / bandwidth
                         bound, ratio_bound = f"{b:.4f} s" if b < 10 else f"{b:.1f} s", f"{r['best'] / b:.1f}"
                     if package.startswith("rlcourse") and "best" in r:
@@ -436,11 +494,12 @@ def main(argv: list[str] | None = None) -> None:
                 if ours.get("best") is None:
                     print(f"  rlcourse did not finish: {ours}", flush=True)
             print(flush=True)
-    print(f"load average after: {' '.join(f'{x:.2f}' for x in os.getloadavg())}")
+    print(f"load average after: {' '.join(f'{x:.2f}' for x in os.getloadavg())}; memory bandwidth measured "
+          f"{len(bandwidths)} times: {min(bandwidths) / 1e9:.1f} to {max(bandwidths) / 1e9:.1f} GB/s")
     print("rl/peer: rlcourse's time over the fastest peer's (< when the peers only give a lower bound);"
           " x bound: rlcourse's time over the bandwidth bound; v_ref: rlcourse's (sparse) values;"
           f" pi*: the first {LARGE_PI_ROUNDS} rounds only; quantecon[Nr]: QuantEcon's PI stopped after"
-          " rlcourse's number of rounds (it does not stop by itself).")
+          f" rlcourse's number of rounds (it does not stop by itself); mpi: k = {MPI_K}, iters = improvements.")
 
 
 if __name__ == "__main__":
