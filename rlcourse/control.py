@@ -56,6 +56,7 @@ import numpy as np
 from gymnasium.wrappers import OrderEnforcing, PassiveEnvChecker, TimeLimit
 from tqdm.auto import tqdm, trange
 
+from rlcourse._results import frozen_result
 from rlcourse.dp import greedy_policy
 from rlcourse.policies import (
     check_gamma,
@@ -112,11 +113,20 @@ class LearningResult:
     q_snapshots: np.ndarray | None = None
 
 
-def _frozen(cls, **fields):
-    for value in fields.values():
-        if isinstance(value, np.ndarray):
-            value.flags.writeable = False
-    return cls(**fields)
+def _learning_result(q, n_sa, returns, lengths, snapshots, q_snapshots) -> LearningResult:
+    """The :class:`LearningResult` of a single run whose ``Q`` and counts are lists of lists."""
+    q = np.array(q, dtype=np.float64)
+    return frozen_result(
+        LearningResult,
+        q=q,
+        policy=greedy_policy(q),
+        visits=np.array(n_sa, dtype=np.int64),
+        episode_returns=returns,
+        episode_lengths=lengths,
+        n_steps=int(lengths.sum()),
+        snapshot_episodes=snapshots,
+        q_snapshots=q_snapshots,
+    )
 
 
 def _check_q0(q0: Any) -> float:
@@ -254,18 +264,7 @@ def q_learning(
         if k + 1 in keep:
             q_snapshots[keep[k + 1]] = q
 
-    q = np.array(q, dtype=np.float64)
-    return _frozen(
-        LearningResult,
-        q=q,
-        policy=greedy_policy(q),
-        visits=np.array(n_sa, dtype=np.int64),
-        episode_returns=returns,
-        episode_lengths=lengths,
-        n_steps=int(lengths.sum()),
-        snapshot_episodes=snapshots,
-        q_snapshots=q_snapshots,
-    )
+    return _learning_result(q, n_sa, returns, lengths, snapshots, q_snapshots)
 
 
 def sarsa(
@@ -348,18 +347,7 @@ def sarsa(
         if k + 1 in keep:
             q_snapshots[keep[k + 1]] = q
 
-    q = np.array(q, dtype=np.float64)
-    return _frozen(
-        LearningResult,
-        q=q,
-        policy=greedy_policy(q),
-        visits=np.array(n_sa, dtype=np.int64),
-        episode_returns=returns,
-        episode_lengths=lengths,
-        n_steps=int(lengths.sum()),
-        snapshot_episodes=snapshots,
-        q_snapshots=q_snapshots,
-    )
+    return _learning_result(q, n_sa, returns, lengths, snapshots, q_snapshots)
 
 
 # ----------------------------------------------------------------------
@@ -568,7 +556,7 @@ def run_seeds(
     quantiles = (
         np.quantile(returns, QUANTILE_LEVELS, axis=0) if n_episodes else np.zeros((len(QUANTILE_LEVELS), 0))
     )
-    return _frozen(
+    return frozen_result(
         SeedRuns,
         seeds=seeds,
         vectorised=bool(vectorised),

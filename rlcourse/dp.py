@@ -47,6 +47,7 @@ from typing import Any, Literal
 
 import numpy as np
 
+from rlcourse._results import frozen_result
 from rlcourse.mdp import PROBABILITY_ATOL, TabularMDP, format_label
 
 #: scipy's CSR kernel ``y += A @ x`` into a caller's buffer (private scipy API), loaded on the
@@ -205,13 +206,6 @@ class PolicyEvaluationResult:
     iterations: int
     converged: bool
     history: np.ndarray
-
-
-def _frozen(cls, **fields):
-    for value in fields.values():
-        if isinstance(value, np.ndarray):
-            value.flags.writeable = False
-    return cls(**fields)
 
 
 # ----------------------------------------------------------------------
@@ -625,7 +619,7 @@ def policy_evaluation_iterative(
             break
     if not converged:
         _warn("policy_evaluation_iterative", max_iter, history[-1], threshold)
-    return _frozen(PolicyEvaluationResult, v=v, iterations=k, converged=converged, history=np.array(history))
+    return frozen_result(PolicyEvaluationResult, v=v, iterations=k, converged=converged, history=np.array(history))
 
 
 def policy_evaluation(
@@ -771,7 +765,7 @@ def value_iteration(
     if not converged:
         _warn("value_iteration", max_iter, history[-1], threshold)
     q = sweep.backup(v_new)  # the backup of the previous iterate, which produced v: the same bits again
-    return _frozen(
+    return frozen_result(
         ValueIterationResult,
         v=v,
         q=q,
@@ -890,7 +884,7 @@ def policy_iteration(
         bar.close()
     if not converged:
         _warn("policy_iteration", max_iter, history[-1], 0, what="states changed")
-    return _frozen(
+    return frozen_result(
         PolicyIterationResult,
         v=v,
         q=q,
@@ -1015,7 +1009,7 @@ def modified_policy_iteration(
     if not converged:
         _warn("modified_policy_iteration", max_iter, history[-1], threshold)
     q = sweep.backup(v)  # the backup that produced u = T v: the same bits again
-    return _frozen(
+    return frozen_result(
         ModifiedPolicyIterationResult,
         v=u,
         q=q,

@@ -49,6 +49,7 @@ import gymnasium as gym
 import numpy as np
 from tqdm.auto import trange
 
+from rlcourse._results import frozen_result
 from rlcourse.dp import greedy_policy
 from rlcourse.features import Features, check_weights
 from rlcourse.policies import (
@@ -261,7 +262,8 @@ def linear_q_learning(
         raise FloatingPointError("linear Q-learning diverged: the weights are not finite; use a smaller alpha")
     all_rows = np.stack([rows(s) for s in range(S)])  # (S, A, d)
     q = all_rows @ w
-    return _frozen(
+    return frozen_result(
+        LinearQResult,
         w=w,
         q=q,
         policy=greedy_policy(q),
@@ -273,13 +275,6 @@ def linear_q_learning(
         w_snapshots=w_snapshots,
         q_snapshots=np.einsum("sad,kd->ksa", all_rows, w_snapshots),
     )
-
-
-def _frozen(**fields) -> LinearQResult:
-    for value in fields.values():
-        if isinstance(value, np.ndarray):
-            value.flags.writeable = False
-    return LinearQResult(**fields)
 
 
 def _feature_rows(features: Any, S: int, A: int) -> tuple[Callable[[int], np.ndarray], int]:

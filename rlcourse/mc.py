@@ -49,6 +49,7 @@ import gymnasium as gym
 import numpy as np
 from tqdm.auto import trange
 
+from rlcourse._results import frozen_result
 from rlcourse.policies import (
     check_gamma,
     check_n_episodes,
@@ -319,13 +320,6 @@ class PredictionResult:
     n_truncated: int
 
 
-def _frozen(cls, **fields):
-    for value in fields.values():
-        if isinstance(value, np.ndarray):
-            value.flags.writeable = False
-    return cls(**fields)
-
-
 def mc_policy_evaluation(
     env: gym.Env | str,
     policy: Any,
@@ -411,7 +405,7 @@ def mc_policy_evaluation(
         history[k] = v
         returns[k] = sum(r for _, r in episode)
         lengths[k] = len(episode)
-    return _frozen(
+    return frozen_result(
         PredictionResult,
         v=v,
         visits=visits,

@@ -45,6 +45,7 @@ import numpy as np
 import scipy.linalg
 import scipy.linalg.lapack
 
+from rlcourse._results import frozen_result
 from rlcourse.dp import ConvergenceWarning
 
 __all__ = [
@@ -706,10 +707,8 @@ def lms(
 
 
 def _result(w: np.ndarray, k: int, converged: bool, objective: list[float], step: float) -> IterativeResult:
-    objective = np.array(objective)
-    for a in (w, objective):
-        a.flags.writeable = False
-    return IterativeResult(w=w, iterations=k, converged=converged, objective=objective, step=float(step))
+    return frozen_result(IterativeResult, w=w, iterations=k, converged=converged, objective=np.array(objective),
+                         step=float(step))
 
 
 # ----------------------------------------------------------------------

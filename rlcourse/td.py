@@ -37,7 +37,8 @@ import gymnasium as gym
 import numpy as np
 from tqdm.auto import trange
 
-from rlcourse.mc import PredictionResult, _frozen
+from rlcourse._results import frozen_result
+from rlcourse.mc import PredictionResult
 from rlcourse.policies import check_gamma, check_n_episodes, make_env, policy_sampler, start_run, tabular_sizes
 from rlcourse.schedules import Schedule, as_schedule
 
@@ -189,7 +190,7 @@ def td0_policy_evaluation(
             s = s_next
         n_truncated += not terminated
         history[k] = v
-    return _frozen(
+    return frozen_result(
         PredictionResult,
         v=v,
         visits=visits,
