@@ -244,6 +244,47 @@ def test_custom_controls_and_constants():
     np.testing.assert_array_equal(obs, np.array(pendulum_step(0.0, 0.0, 3.0, dt=0.05)))
 
 
+def test_env_step_is_the_array_functions_to_the_bit():
+    # Pendulum.step does pendulum_step's and pendulum_cost's arithmetic on floats: same bits,
+    # including states at the velocity bound and angles just below 2 pi (the wrap).
+    rng = np.random.default_rng(7)
+    thetas = np.concatenate([rng.uniform(0, 2 * np.pi, 2000), [0.0, np.pi, 2 * np.pi - 1e-15, 6.2831853]])
+    omegas = np.concatenate([rng.uniform(-6, 6, 2000), [6.0, -6.0, 0.0, -5.999999]])
+    env = Pendulum(controls=(-5.0, 0.0, 5.0, 2.5))
+    env.reset(seed=0)
+    for k, (th, om) in enumerate(zip(thetas, omegas)):
+        a = k % 4
+        env.state = np.array([th, om])
+        obs, reward, *_ = env.step(a)
+        th_ref, om_ref = pendulum_step(th, om, env.controls[a])
+        assert obs[0] == th_ref and obs[1] == om_ref, (th, om, a)
+        assert -reward == pendulum_cost(th, om, env.controls[a]), (th, om, a)
+
+
+def test_tabular_observation_is_nearest_cell_to_the_bit():
+    env = TabularPendulum(Pendulum(), n_theta=37, n_omega=29)
+    rng = np.random.default_rng(3)
+    d = 2 * np.pi / 37
+    edges = np.concatenate([(np.arange(37) + 0.5) * d, [0.0, 2 * np.pi - 1e-12]])  # halfway between cells
+    thetas = np.concatenate([rng.uniform(0, 2 * np.pi, 3000), edges])
+    omegas = np.concatenate([rng.uniform(-6.5, 6.5, 3000), np.linspace(-6, 6, edges.size)])
+    for th, om in zip(thetas, omegas):
+        assert env.observation(np.array([th, om])) == nearest_cell(th, om, 37, 29), (th, om)
+    env.unwrapped.max_speed = 8.0  # a changed bound moves the velocity cells
+    assert env.observation(np.array([0.0, 7.9])) == nearest_cell(0.0, 7.9, 37, 29, max_speed=8.0) == 28
+
+
+@pytest.mark.parametrize(("name", "value"), [("dt", -0.1), ("substeps", 0), ("gravity", float("nan")),
+                                             ("max_speed", 0.0), ("cost_u", -1.0)])
+def test_a_bad_constant_set_on_the_instance_is_rejected_at_the_next_step(name, value):
+    env = Pendulum()
+    env.reset()
+    env.step(0)
+    setattr(env, name, value)
+    with pytest.raises(ValueError, match=name):
+        env.step(0)
+
+
 def test_render_draws_the_pendulum_where_it_is():
     env = Pendulum(render_mode="rgb_array")
     size = env.screen_size

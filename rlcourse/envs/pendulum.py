@@ -154,6 +154,22 @@ def pendulum_step(
     return _wrap(theta), omega
 
 
+def _step_scalar(
+    theta: float, omega: float, u: float, gravity: float, h: float, substeps: int, max_speed: float
+) -> tuple[float, float]:
+    """:func:`pendulum_step` for one validated state, on Python floats: the same operations in the same order.
+
+    ``min(max(x, lo), hi)`` is ``np.clip`` for finite ``x``; the sine and the
+    wrap are numpy's own, so the result is the same to the bit.
+    """
+    sin, mod = np.sin, np.mod
+    for _ in range(substeps):
+        omega = min(max(omega + h * (u - gravity * float(sin(theta))), -max_speed), max_speed)
+        theta = theta + h * omega
+    theta = float(mod(theta, TWO_PI))
+    return (0.0 if theta >= TWO_PI else theta), omega
+
+
 def pendulum_cost(
     theta: Any,
     omega: Any,
@@ -359,15 +375,34 @@ class Pendulum(gym.Env):
                 f"(an index into controls {self.controls}); got {action!r}"
             )
         u = self.controls[int(action)]
-        theta, omega = self.state
-        cost = float(pendulum_cost(theta, omega, u, cost_omega=self.cost_omega, cost_u=self.cost_u))
-        theta, omega = pendulum_step(
-            theta, omega, u, gravity=self.gravity, dt=self.dt, substeps=self.substeps, max_speed=self.max_speed
-        )
-        self.state = np.array([float(theta), float(omega)], dtype=np.float64)
+        gravity, h, substeps, max_speed, cost_omega, cost_u = self._constants()
+        theta, omega = float(self.state[0]), float(self.state[1])
+        # The same arithmetic as pendulum_cost and pendulum_step, on Python floats (the same bits, a
+        # tenth of the time: those functions validate and broadcast arrays at every call).  The
+        # squares as pendulum_cost takes them of one state: theta - pi is a numpy scalar there
+        # (its ** 2 is libm's pow), omega and u are 0-d arrays (numpy's power loop); x * x and
+        # the two pows can differ in the last bit.
+        cost = (float(np.float64(theta - np.pi) ** 2) + cost_omega * float(np.power(omega, 2.0))
+                + cost_u * float(np.power(u, 2.0)))
+        theta, omega = _step_scalar(theta, omega, u, gravity, h, substeps, max_speed)
+        self.state = np.array([theta, omega], dtype=np.float64)
         self._last_u = u
         # Reward = -cost; truncated=False: the time limit is added by gymnasium.make.
         return self.state.copy(), -cost, False, False, {"u": u, "cost": cost}
+
+    def _constants(self) -> tuple[float, float, int, float, float, float]:
+        """``(gravity, h, substeps, max_speed, cost_omega, cost_u)``, validated again only when one has changed."""
+        key = (self.gravity, self.dt, self.substeps, self.max_speed, self.cost_omega, self.cost_u)
+        if key != getattr(self, "_constants_key", None):
+            gravity = _check_positive_real(self.gravity, "gravity", allow_zero=True)
+            dt = _check_positive_real(self.dt, "dt")
+            substeps = _check_count(self.substeps, "substeps")
+            max_speed = _check_positive_real(self.max_speed, "max_speed")
+            cost_omega = _check_positive_real(self.cost_omega, "cost_omega", allow_zero=True)
+            cost_u = _check_positive_real(self.cost_u, "cost_u", allow_zero=True)
+            self._constants_value = (gravity, dt / substeps, substeps, max_speed, cost_omega, cost_u)
+            self._constants_key = key
+        return self._constants_value
 
     def to_mdp(
         self,
@@ -695,8 +730,18 @@ class TabularPendulum(gym.ObservationWrapper):
         self.observation_space = spaces.Discrete(self.n_theta * self.n_omega)
 
     def observation(self, observation: np.ndarray) -> int:
-        return int(nearest_cell(observation[0], observation[1], self.n_theta, self.n_omega,
-                                self.env.unwrapped.max_speed))
+        # nearest_cell's arithmetic on floats (the same cell, a fifth of the time); the grid's
+        # spacings are recomputed only if the pendulum's max_speed changes.
+        max_speed = self.env.unwrapped.max_speed
+        if max_speed != getattr(self, "_spacing_key", None):
+            omegas = omega_grid(self.n_omega, max_speed)
+            self._spacing = (TWO_PI / self.n_theta, float(omegas[1] - omegas[0]), float(max_speed))
+            self._spacing_key = max_speed
+        d_theta, d_omega, max_speed = self._spacing
+        theta, omega = float(observation[0]), float(observation[1])
+        i = int(np.rint(float(np.mod(theta, TWO_PI)) / d_theta)) % self.n_theta
+        j = min(max(int(np.rint((omega + max_speed) / d_omega)), 0), self.n_omega - 1)
+        return i * self.n_omega + j
 
 
 # ----------------------------------------------------------------------
