@@ -189,9 +189,17 @@ def stabilise_widget_ids(nb: Any) -> Any:
             view = output.get("data", {}).get("application/vnd.jupyter.widget-view+json")
             if view:
                 visit(view["model_id"])
-    blank = lambda m: re.sub(r"[0-9a-f]{32}", "", json.dumps(state["state"][m], sort_keys=True))  # noqa: E731
-    for model_id in sorted(ids - set(order), key=blank):
-        visit(model_id)
+    # Models no view references (e.g. jslink's links) are ordered by their content, with the ids
+    # they reference written as the stable names already given (links that differ only in which
+    # sliders they join are told apart by those), one at a time, since each visit names more.
+    def key(model_id: str) -> str:
+        content = json.dumps(state["state"][model_id], sort_keys=True)
+        return re.sub(r"[0-9a-f]{32}", lambda m: order.get(m.group(0), ""), content)
+
+    leftovers = ids - set(order)
+    while leftovers:
+        visit(min(leftovers, key=key))
+        leftovers -= set(order)
     text = re.sub(r"[0-9a-f]{32}", lambda m: order.get(m.group(0), m.group(0)), text)
     fresh = nbformat.reads(text, as_version=4)
     nb.clear()

@@ -5,6 +5,7 @@ from __future__ import annotations
 import copy
 
 import nbformat
+import numpy as np
 import pytest
 
 from rlcourse import _jupyter
@@ -96,3 +97,40 @@ def test_notebook_without_widgets_is_unchanged() -> None:
     nb = nbformat.v4.new_notebook(cells=[nbformat.v4.new_code_cell("1")])
     before = copy.deepcopy(nb)
     assert _jupyter.stabilise_widget_ids(nb) == before
+
+
+def _linked_sliders_notebook(ids: list[str], link_ids: list[str], rng: np.random.Generator) -> nbformat.NotebookNode:
+    """Three shown sliders and three unshown links (jslink), slider k to slider (k + 1) % 3; the state in a random order."""
+    state = {i: {"model_name": "IntSliderModel", "state": {"value": 0}} for i in ids}
+    for k, link in enumerate(link_ids):
+        state[link] = {"model_name": "LinkModel",
+                       "state": {"source": [f"IPY_MODEL_{ids[k]}", "value"], "target": [f"IPY_MODEL_{ids[(k + 1) % 3]}", "value"]}}
+    order = rng.permutation(len(state))
+    items = list(state.items())
+    nb = nbformat.v4.new_notebook()
+    cell = nbformat.v4.new_code_cell("s", id="sliders")
+    cell.outputs = [
+        nbformat.v4.new_output("display_data", data={"application/vnd.jupyter.widget-view+json": {
+            "model_id": i, "version_major": 2, "version_minor": 0}}) for i in ids
+    ]
+    nb.cells = [cell]
+    nb.metadata["widgets"] = {"application/vnd.jupyter.widget-state+json": {
+        "state": dict(items[j] for j in order), "version_major": 2, "version_minor": 0}}
+    return nb
+
+
+def test_unshown_models_alike_but_for_their_references_get_the_same_ids_every_time() -> None:
+    # Links differ only in which sliders they join; whatever their random ids and their order in the
+    # saved state, each gets the same stable id (a set's order used to decide, so re-executing a
+    # notebook with jslinks changed its file).
+    rng = np.random.default_rng(0)
+    texts = set()
+    for trial in range(6):
+        hexes = [f"{x:032x}" for x in rng.choice(2**60, size=6, replace=False)]
+        nb = _jupyter.stabilise_widget_ids(_linked_sliders_notebook(hexes[:3], hexes[3:], rng))
+        texts.add(nbformat.writes(nb))
+    assert len(texts) == 1
+    state = nbformat.reads(texts.pop(), as_version=4).metadata.widgets["application/vnd.jupyter.widget-state+json"]["state"]
+    links = {k: v["state"] for k, v in state.items() if v["model_name"] == "LinkModel"}
+    assert sorted(links) == [f"{k:032x}" for k in (3, 4, 5)]
+    assert links[f"{3:032x}"]["source"][0] == f"IPY_MODEL_{0:032x}"  # the link from the first slider comes first
