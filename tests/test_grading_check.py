@@ -8,6 +8,7 @@ import types
 import numpy as np
 import pytest
 
+from grading_cases import results
 from rlcourse import dp
 from rlcourse.examples import random_mdp, russell_norvig_4x3, two_state
 from rlcourse.grading import _harness, check
@@ -51,11 +52,6 @@ def minimising(mdp, tol=1e-8):
             break
         v = new
     return new, q.argmin(axis=1)
-
-
-def results(question_id, answer, cases=None):
-    question = get_question(question_id)
-    return run_cases(question, answer, question.cases if cases is None else cases)
 
 
 def statuses(question_id, answer, cases=None):

@@ -14,11 +14,12 @@ import nbformat
 import numpy as np
 import pytest
 
+from grading_cases import assert_all_pass, assert_hint, public, results
 from rlcourse.grading import _harness, hw3
 from rlcourse.grading.compare import close_in_enough_seeds, frequencies_match, means_agree_over_seeds
 from rlcourse.grading.grade import GradeOptions, grade
 from rlcourse.grading.markers import MarkerError, parse_source
-from rlcourse.grading.questions import Case, build_args, get_question, make, run_cases
+from rlcourse.grading.questions import Case, build_args, get_question, make
 
 ROOT = Path(__file__).resolve().parents[1]
 SOURCE = ROOT / "exercises" / "source"
@@ -135,29 +136,6 @@ def sweeps_needed(gamma, r_max, epsilon):
 
 def stopping_threshold(gamma, tol):
     return tol * (1 - gamma) / gamma
-
-
-def results(question_id, answer, cases=None):
-    question = get_question(question_id)
-    return run_cases(question, answer, question.cases if cases is None else cases)
-
-
-def public(question_id, *indices):
-    cases = get_question(question_id).cases
-    return [cases[i] for i in indices]
-
-
-def assert_all_pass(question_id, answer, cases=None):
-    out = results(question_id, answer, cases)
-    assert [r.status for r in out] == ["passed"] * len(out), [(r.name, r.message) for r in out if not r.passed]
-
-
-def assert_hint(question_id, answer, words, cases=None):
-    """Every case fails, and with the hint that contains ``words``."""
-    out = results(question_id, answer, cases)
-    for r in out:
-        assert r.status == "failed", (r.name, r.status, r.message)
-        assert words in r.hint, (r.name, r.message, r.hint)
 
 
 # ----------------------------------------------------------------------

@@ -10,12 +10,13 @@ import nbformat
 import numpy as np
 import pytest
 
+from grading_cases import assert_all_pass, assert_hint, public, results
 from rlcourse.envs.walker import (ACTIONS, START_ANGLES, START_BASE_X, SimpleWalker, can_change_base,
                                   forward_kinematics as package_fk, is_illegal)
 from rlcourse.grading import walker_project as wp
 from rlcourse.grading.grade import GradeOptions, grade
 from rlcourse.grading.markers import parse_source
-from rlcourse.grading.questions import build_args, get_question, make, run_cases
+from rlcourse.grading.questions import build_args, get_question, make
 from rlcourse.walker_study import CODE, WalkerConfig, greedy_walk, learn_walker_lanes
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -97,27 +98,6 @@ def episode_rewards(actions):
 def train_walkers(reward, seeds):
     config = WalkerConfig.code(reward=reward, episodes=3)
     return learn_walker_lanes([config] * len(seeds), [int(s) for s in seeds], progress=False).q
-
-
-def results(question_id, answer, cases=None):
-    question = get_question(question_id)
-    return run_cases(question, answer, question.cases if cases is None else cases)
-
-
-def public(question_id, *indices):
-    cases = get_question(question_id).cases
-    return [cases[i] for i in indices]
-
-
-def assert_all_pass(question_id, answer, cases=None):
-    out = results(question_id, answer, cases)
-    assert [r.status for r in out] == ["passed"] * len(out), [(r.name, r.message) for r in out if not r.passed]
-
-
-def assert_hint(question_id, answer, words, cases=None):
-    for r in results(question_id, answer, cases):
-        assert r.status == "failed", (r.name, r.status, r.message)
-        assert words in r.hint, (r.name, r.message, r.hint)
 
 
 ANSWERS = {"walker_project.forward_kinematics": forward_kinematics, "walker_project.base_change": base_change,
