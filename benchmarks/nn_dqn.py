@@ -60,13 +60,17 @@ def lecture_data() -> tuple[np.ndarray, np.ndarray]:
     return x, x**3 + 0.5 * np.sin(10 * x)
 
 
-def package_step(batch: int = BATCH):
-    """rlcourse.nn: forward, loss, backward and Adam on a mini-batch (32: the lecture's)."""
+def _training_setup():
+    """The lecture's data, a fresh MLP, Adam and its state, and the batch generator, all seeded."""
     x, y = lecture_data()
     net = nn.init_mlp(SIZES, rng=0)
     opt = nn.Adam(1e-3)
-    state = nn.init_optimizer(opt, net)
-    rng = np.random.default_rng(0)
+    return x, y, net, opt, nn.init_optimizer(opt, net), np.random.default_rng(0)
+
+
+def package_step(batch: int = BATCH):
+    """rlcourse.nn: forward, loss, backward and Adam on a mini-batch (32: the lecture's)."""
+    x, y, net, opt, state, rng = _training_setup()
 
     def step():
         idx = rng.integers(0, len(x), batch)
@@ -79,11 +83,7 @@ def package_step(batch: int = BATCH):
 
 def per_sample_step():
     """The same step, but forward and backward one sample at a time."""
-    x, y = lecture_data()
-    net = nn.init_mlp(SIZES, rng=0)
-    opt = nn.Adam(1e-3)
-    state = nn.init_optimizer(opt, net)
-    rng = np.random.default_rng(0)
+    x, y, net, opt, state, rng = _training_setup()
 
     def step():
         idx = rng.integers(0, len(x), BATCH)
