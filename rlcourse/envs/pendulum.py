@@ -197,6 +197,18 @@ def pendulum_cost(
     return (theta - np.pi) ** 2 + cost_omega * omega**2 + cost_u * u**2
 
 
+def _cost_scalar(theta: float, omega: float, u: float, cost_omega: float, cost_u: float) -> float:
+    """:func:`pendulum_cost` of one state on Python floats, to the bit.
+
+    The squares are taken as ``pendulum_cost`` takes them of one state:
+    ``theta - pi`` is a numpy scalar there (its ``** 2`` is libm's pow),
+    ``omega`` and ``u`` are 0-d arrays (numpy's power loop); ``x * x`` and
+    the two pows can differ in the last bit.
+    """
+    return (float(np.float64(theta - np.pi) ** 2) + cost_omega * float(np.power(omega, 2.0))
+            + cost_u * float(np.power(u, 2.0)))
+
+
 def pendulum_energy(theta: Any, omega: Any, *, gravity: float = _GRAVITY) -> np.ndarray:
     r"""Mechanical energy per unit mass and squared length, :math:`\tfrac12\omega^2 + g(1 - \cos\theta)`.
 
@@ -340,6 +352,7 @@ class Pendulum(gym.Env):
         )
         self.state: np.ndarray | None = None
         self._last_u: float | None = None
+        self._constants_key: tuple | None = None  # the constants last validated by _constants()
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
         super().reset(seed=seed)
@@ -377,13 +390,9 @@ class Pendulum(gym.Env):
         u = self.controls[int(action)]
         gravity, h, substeps, max_speed, cost_omega, cost_u = self._constants()
         theta, omega = float(self.state[0]), float(self.state[1])
-        # The same arithmetic as pendulum_cost and pendulum_step, on Python floats (the same bits, a
-        # tenth of the time: those functions validate and broadcast arrays at every call).  The
-        # squares as pendulum_cost takes them of one state: theta - pi is a numpy scalar there
-        # (its ** 2 is libm's pow), omega and u are 0-d arrays (numpy's power loop); x * x and
-        # the two pows can differ in the last bit.
-        cost = (float(np.float64(theta - np.pi) ** 2) + cost_omega * float(np.power(omega, 2.0))
-                + cost_u * float(np.power(u, 2.0)))
+        # pendulum_cost and pendulum_step on Python floats: the same bits in a tenth of the time
+        # (those functions validate and broadcast arrays at every call).
+        cost = _cost_scalar(theta, omega, u, cost_omega, cost_u)
         theta, omega = _step_scalar(theta, omega, u, gravity, h, substeps, max_speed)
         self.state = np.array([theta, omega], dtype=np.float64)
         self._last_u = u
@@ -393,7 +402,7 @@ class Pendulum(gym.Env):
     def _constants(self) -> tuple[float, float, int, float, float, float]:
         """``(gravity, h, substeps, max_speed, cost_omega, cost_u)``, validated again only when one has changed."""
         key = (self.gravity, self.dt, self.substeps, self.max_speed, self.cost_omega, self.cost_u)
-        if key != getattr(self, "_constants_key", None):
+        if key != self._constants_key:
             gravity = _check_positive_real(self.gravity, "gravity", allow_zero=True)
             dt = _check_positive_real(self.dt, "dt")
             substeps = _check_count(self.substeps, "substeps")
@@ -728,12 +737,13 @@ class TabularPendulum(gym.ObservationWrapper):
         self.n_theta = _check_count(n_theta, "n_theta", minimum=3)
         self.n_omega = _check_count(n_omega, "n_omega", minimum=2)
         self.observation_space = spaces.Discrete(self.n_theta * self.n_omega)
+        self._spacing_key: float | None = None  # the max_speed the cell spacings were computed for
 
     def observation(self, observation: np.ndarray) -> int:
         # nearest_cell's arithmetic on floats (the same cell, a fifth of the time); the grid's
         # spacings are recomputed only if the pendulum's max_speed changes.
         max_speed = self.env.unwrapped.max_speed
-        if max_speed != getattr(self, "_spacing_key", None):
+        if max_speed != self._spacing_key:
             omegas = omega_grid(self.n_omega, max_speed)
             self._spacing = (TWO_PI / self.n_theta, float(omegas[1] - omegas[0]), float(max_speed))
             self._spacing_key = max_speed
