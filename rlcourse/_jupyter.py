@@ -169,7 +169,6 @@ def stabilise_widget_ids(nb: Any) -> Any:
 
     state = nb.metadata.get("widgets", {}).get("application/vnd.jupyter.widget-state+json", {})
     ids = set(state.get("state", {}))
-    text = nbformat.writes(nb)
     if not ids:
         return nb
     # A canonical order: the views in the order the cells show them, each
@@ -192,15 +191,16 @@ def stabilise_widget_ids(nb: Any) -> Any:
     # Models no view references (e.g. jslink's links) are ordered by their content, with the ids
     # they reference written as the stable names already given (links that differ only in which
     # sliders they join are told apart by those), one at a time, since each visit names more.
-    def key(model_id: str) -> str:
-        content = json.dumps(state["state"][model_id], sort_keys=True)
-        return re.sub(r"[0-9a-f]{32}", lambda m: order.get(m.group(0), ""), content)
-
     leftovers = ids - set(order)
+    contents = {m: json.dumps(state["state"][m], sort_keys=True) for m in leftovers}
+
+    def key(model_id: str) -> str:
+        return re.sub(r"[0-9a-f]{32}", lambda m: order.get(m.group(0), ""), contents[model_id])
+
     while leftovers:
         visit(min(leftovers, key=key))
         leftovers -= set(order)
-    text = re.sub(r"[0-9a-f]{32}", lambda m: order.get(m.group(0), m.group(0)), text)
+    text = re.sub(r"[0-9a-f]{32}", lambda m: order.get(m.group(0), m.group(0)), nbformat.writes(nb))
     fresh = nbformat.reads(text, as_version=4)
     nb.clear()
     nb.update(fresh)
