@@ -327,6 +327,38 @@ def policy_up_to_ties(q: np.ndarray, got: Any, *, atol: float, name: str = "poli
     return Verdict(False, "\n".join(lines))
 
 
+def magnitude(x: np.ndarray) -> float:
+    """``max(1, max |x|)``: the scale that relative tolerances of answers are taken against."""
+    return max(1.0, float(np.max(np.abs(x), initial=0.0)))
+
+
+def action_values_close(expected: np.ndarray, got: Any, *, atol: float, name: str = "q",
+                        states: Sequence[Hashable] | None = None,
+                        actions: Sequence[Hashable] | None = None) -> Verdict:
+    """A table of action values ``(S, A)``, entry by entry within ``atol``; the message names states and actions.
+
+    Examples
+    --------
+    >>> q = np.array([[1.0, 2.0], [3.0, 4.0]])
+    >>> print(action_values_close(q, q + [[0, 0], [0.5, 0]], atol=1e-9, states=("A", "B")).message)
+    q is wrong in 1 of 4 entries; first:
+      q[s='B', a=0]: expected 3, got 3.5
+    """
+    expected = np.asarray(expected, dtype=np.float64)
+    try:
+        got = as_array(got, name, expected.shape)
+    except Mismatch as err:
+        return Verdict(False, str(err))
+    bad = np.argwhere(np.abs(got - expected) > atol)
+    if not len(bad):
+        return Verdict(True)
+    lines = [f"{name} is wrong in {len(bad)} of {got.size} entries; first:"]
+    for s, a in bad[:SHOW]:
+        e, g = num_pair(expected[s, a], got[s, a])
+        lines.append(f"  {name}[s={label(states, s)}, a={label(actions, a)}]: expected {e}, got {g}")
+    return Verdict(False, "\n".join(lines))
+
+
 def array_close(expected: np.ndarray, got: Any, *, atol: float, rtol: float = 0.0, name: str = "answer") -> Verdict:
     """Any array, entry by entry, within ``atol + rtol * |expected|``.
 

@@ -45,11 +45,12 @@ from rlcourse.examples import russell_norvig_4x3
 from rlcourse.grading.compare import (
     Mismatch,
     Verdict,
+    action_values_close,
     as_array,
     choice_equal,
     label,
+    magnitude,
     num,
-    num_pair,
     policy_up_to_ties,
     unpack,
     values_close,
@@ -76,10 +77,6 @@ _EVALUATORS = (
 def _join(*verdicts: Verdict) -> Verdict:
     failed = [v.message for v in verdicts if not v.passed]
     return Verdict(not failed, "\n".join(failed))
-
-
-def _scale(v: np.ndarray) -> float:
-    return max(1.0, float(np.max(np.abs(v), initial=0.0)))
 
 
 # ----------------------------------------------------------------------
@@ -255,21 +252,9 @@ def _q(mdp: TabularMDP, q: np.ndarray) -> dict[str, Any]:
 def _backup_compare(args: Mapping[str, Any], expected: dict, got: Any, options: Mapping[str, Any]) -> Verdict:
     q_exp = expected["q"]
     if q_exp.ndim == 1:  # the "returned v instead of q" mistake
-        return values_close(q_exp, got, atol=1e-9 * _scale(q_exp), name="q")
-    try:
-        q = as_array(got, "q", q_exp.shape)
-    except Mismatch as err:
-        return Verdict(False, str(err))
-    atol = 1e-9 * _scale(q_exp)
-    bad = np.argwhere(np.abs(q - q_exp) > atol)
-    if not len(bad):
-        return Verdict(True)
-    lines = [f"q is wrong in {len(bad)} of {q.size} entries; first:"]
-    for s, a in bad[:3]:
-        e, g = num_pair(q_exp[s, a], q[s, a])
-        lines.append(f"  q[s={label(expected['states'], s)}, a={label(expected['actions'], a)}]: "
-                     f"expected {e}, got {g}")
-    return Verdict(False, "\n".join(lines))
+        return values_close(q_exp, got, atol=1e-9 * magnitude(q_exp), name="q")
+    return action_values_close(q_exp, got, atol=1e-9 * magnitude(q_exp), states=expected["states"],
+                               actions=expected["actions"])
 
 
 def _dense(P: Any) -> np.ndarray:
@@ -368,12 +353,12 @@ def _vi_compare(args: Mapping[str, Any], expected: dict, got: Any, options: Mapp
     except Mismatch as err:
         return Verdict(False, str(err))
     # The guarantee of the stopping rule, plus rounding.
-    atol = float(options.get("atol", args["tol"])) * (1 + 1e-9) + 1e-12 * _scale(expected["v"])
+    atol = float(options.get("atol", args["tol"])) * (1 + 1e-9) + 1e-12 * magnitude(expected["v"])
     tol_text = num(options.get("atol", args["tol"]))
     values = values_close(expected["v"], v, atol=atol, labels=expected["states"], tol_text=tol_text)
     if expected["q"] is None:
         return values
-    ties = 2 * expected["gamma"] * atol + 1e-12 * _scale(expected["v"])
+    ties = 2 * expected["gamma"] * atol + 1e-12 * magnitude(expected["v"])
     actions = policy_up_to_ties(expected["q"], policy, atol=ties, state_labels=expected["states"],
                                 action_labels=expected["actions"])
     return _join(values, actions)
@@ -487,7 +472,7 @@ def _v(mdp: TabularMDP, v: np.ndarray | None) -> dict[str, Any] | None:
 
 
 def _pe_compare(args: Mapping[str, Any], expected: dict, got: Any, options: Mapping[str, Any]) -> Verdict:
-    return values_close(expected["v"], got, atol=1e-8 * _scale(expected["v"]), labels=expected["states"])
+    return values_close(expected["v"], got, atol=1e-8 * magnitude(expected["v"]), labels=expected["states"])
 
 
 def _solve(mdp: TabularMDP, policy: np.ndarray, *, terminal: bool = True, transpose: bool = False,
@@ -543,7 +528,7 @@ def _pi_compare(args: Mapping[str, Any], expected: dict, got: Any, options: Mapp
         v, policy = unpack(got, ("v", "policy"))
     except Mismatch as err:
         return Verdict(False, str(err))
-    atol = 1e-8 * _scale(expected["v"])
+    atol = 1e-8 * magnitude(expected["v"])
     values = values_close(expected["v"], v, atol=atol, labels=expected["states"])
     actions = policy_up_to_ties(expected["q"], policy, atol=atol, state_labels=expected["states"],
                                 action_labels=expected["actions"])

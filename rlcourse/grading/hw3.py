@@ -74,12 +74,14 @@ import numpy as np
 from rlcourse.grading.compare import (
     Mismatch,
     Verdict,
+    action_values_close,
     array_close,
     as_array,
     choice_equal,
     close_in_enough_seeds,
     describe,
     frequencies_match,
+    magnitude,
     means_agree_over_seeds,
     num,
     num_pair,
@@ -177,10 +179,6 @@ FACTORIES.update({
 def _join(*verdicts: Verdict) -> Verdict:
     failed = [v.message for v in verdicts if not v.passed]
     return Verdict(not failed, "\n".join(failed))
-
-
-def _scale(x: np.ndarray) -> float:
-    return max(1.0, float(np.max(np.abs(x), initial=0.0)))
 
 
 def _lazy(fn: Callable[[], Any]) -> Callable[[], Any]:
@@ -292,7 +290,7 @@ def _td_expected(v, s, r, s_next, terminated, alpha, gamma, *, swap: bool = Fals
 
 
 def _td_update_compare(args: Mapping[str, Any], expected: dict, got: Any, options: Mapping[str, Any]) -> Verdict:
-    return values_close(expected["v"], got, atol=1e-12 * _scale(expected["v"]), name="v")
+    return values_close(expected["v"], got, atol=1e-12 * magnitude(expected["v"]), name="v")
 
 
 _SWAP_HINT = ("Step size and discount are swapped. In the reward notation (Tseng, and this package) alpha is the "
@@ -545,19 +543,7 @@ def _q_expected(q, s, a, r, s_next, terminated, alpha, gamma, *, mistake: str | 
 
 def _q_update_compare(args: Mapping[str, Any], expected: dict, got: Any, options: Mapping[str, Any]) -> Verdict:
     q_exp = expected["q"]
-    try:
-        q = as_array(got, "q", q_exp.shape)
-    except Mismatch as err:
-        return Verdict(False, str(err))
-    atol = 1e-12 * _scale(q_exp)
-    bad = np.argwhere(np.abs(q - q_exp) > atol)
-    if not len(bad):
-        return Verdict(True)
-    lines = [f"q is wrong in {len(bad)} of {q.size} entries:"]
-    for s, a in bad[:3]:
-        e, g = num_pair(q_exp[s, a], q[s, a])
-        lines.append(f"  q[{s}, {a}]: expected {e}, got {g}")
-    return Verdict(False, "\n".join(lines))
+    return action_values_close(q_exp, got, atol=1e-12 * magnitude(q_exp))
 
 
 Q_UPDATE = Question(
@@ -739,11 +725,11 @@ def _coverage_compare(args: Mapping[str, Any], expected: dict, got: Any, options
         X = as_array(got, "X", F.shape)
     except Mismatch as err:
         return Verdict(False, str(err))
-    wrong = np.flatnonzero((np.abs(X - F) > 1e-12 * _scale(F)).any(axis=0))
+    wrong = np.flatnonzero((np.abs(X - F) > 1e-12 * magnitude(F)).any(axis=0))
     if not wrong.size:
         return Verdict(True)
     if F.shape[1] != 10:
-        return array_close(F, X, atol=1e-12 * _scale(F), name="X")
+        return array_close(F, X, atol=1e-12 * magnitude(F), name="X")
     lines = [f"{wrong.size} of the 10 columns are wrong (the lecture's order is {', '.join(_COVERAGE_TERMS)}):"]
     for j in wrong[:3]:
         i = int(np.argmax(np.abs(X[:, j] - F[:, j])))
@@ -884,7 +870,7 @@ def _ridge_compare(args: Mapping[str, Any], expected: dict, got: Any, options: M
         w = as_array(got, "w", w_star.shape)
     except Mismatch as err:
         return Verdict(False, str(err))
-    atol = 1e-7 * _scale(w_star)
+    atol = 1e-7 * magnitude(w_star)
     bad = np.flatnonzero(np.abs(w - w_star) > atol)
     if not bad.size:
         return Verdict(True)
@@ -1032,7 +1018,7 @@ def _lasso_compare(args: Mapping[str, Any], expected: dict, got: Any, options: M
         w = as_array(got, "w", w_star.shape)
     except Mismatch as err:
         return Verdict(False, str(err))
-    atol = 1e-8 * _scale(w_star)
+    atol = 1e-8 * magnitude(w_star)
     bad = np.flatnonzero(np.abs(w - w_star) > atol)
     if not bad.size:
         return Verdict(True)
