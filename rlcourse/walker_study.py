@@ -70,6 +70,8 @@ from typing import Any
 
 import numpy as np
 
+from rlcourse._checks import check_choice as _check_choice
+from rlcourse._checks import check_count as _check_count
 from rlcourse.envs.walker import (
     ACTIONS,
     EXACT,
@@ -121,12 +123,6 @@ def _episodes(n: int, progress: bool, desc: str):
     return trange(n, desc=desc, unit="episode", leave=False)
 
 
-def _check_choice(value: Any, choices: tuple[str, ...], name: str) -> str:
-    if value not in choices:
-        raise ValueError(f"{name} must be one of {list(choices)}; got {value!r}")
-    return str(value)
-
-
 def _check_real(value: Any, name: str, low: float, high: float, *, low_open: bool = False) -> float:
     if isinstance(value, bool) or not isinstance(value, numbers.Real) or not np.isfinite(value):
         raise ValueError(f"{name} must be a finite number; got {value!r}")
@@ -134,12 +130,6 @@ def _check_real(value: Any, name: str, low: float, high: float, *, low_open: boo
         interval = f"{'(' if low_open else '['}{low}, {high}]"
         raise ValueError(f"{name} must be in {interval}; got {value!r}")
     return float(value)
-
-
-def _check_count(value: Any, name: str, minimum: int = 1) -> int:
-    if isinstance(value, bool) or not isinstance(value, numbers.Integral) or value < minimum:
-        raise ValueError(f"{name} must be an integer >= {minimum}; got {value!r}")
-    return int(value)
 
 
 # ----------------------------------------------------------------------

@@ -108,6 +108,9 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
+from rlcourse._checks import check_choice as _check_choice
+from rlcourse._checks import check_count as _check_count
+
 __all__ = [
     "ACTIONS",
     "EXACT",
@@ -849,15 +852,3 @@ def _check_pose(theta: Any, name: str) -> tuple[int, int]:
             raise ValueError(f"{name} must be a pair of integer degrees (the pose lives on a 1-degree grid); got {theta!r}")
         out.append(int(t) % 360)
     return out[0], out[1]
-
-
-def _check_choice(value: Any, choices: tuple[str, ...], name: str) -> str:
-    if value not in choices:
-        raise ValueError(f"{name} must be one of {list(choices)}; got {value!r}")
-    return str(value)
-
-
-def _check_count(value: Any, name: str, minimum: int = 1) -> int:
-    if isinstance(value, bool) or not isinstance(value, numbers.Integral) or value < minimum:
-        raise ValueError(f"{name} must be an integer >= {minimum}; got {value!r}")
-    return int(value)
