@@ -59,15 +59,13 @@ from tqdm.auto import tqdm, trange
 from rlcourse._results import frozen_result
 from rlcourse.dp import greedy_policy
 from rlcourse.policies import (
-    check_gamma,
-    check_n_episodes,
+    check_control_args,
     check_snapshots,
     epsilon_greedy,
-    make_env,
     start_run,
     tabular_sizes,
 )
-from rlcourse.schedules import Schedule, as_schedule
+from rlcourse.schedules import Schedule
 
 __all__ = ["QUANTILE_LEVELS", "LearningResult", "SeedRuns", "q_learning", "run_seeds", "sarsa"]
 
@@ -136,18 +134,7 @@ def _check_q0(q0: Any) -> float:
 
 
 def _setup(env, n_episodes, alpha, gamma, epsilon, q0):
-    env = make_env(env)
-    S, A = tabular_sizes(env)
-    return (
-        env,
-        S,
-        A,
-        check_n_episodes(n_episodes),
-        as_schedule(alpha, "alpha", allow_zero=False),
-        check_gamma(gamma),
-        as_schedule(epsilon, "epsilon", allow_zero=True),
-        _check_q0(q0),
-    )
+    return (*check_control_args(env, n_episodes, alpha, gamma, epsilon), _check_q0(q0))
 
 
 def q_learning(

@@ -53,15 +53,12 @@ from rlcourse._results import frozen_result
 from rlcourse.dp import greedy_policy
 from rlcourse.features import Features, check_weights
 from rlcourse.policies import (
-    check_gamma,
-    check_n_episodes,
+    check_control_args,
     check_snapshots,
     epsilon_greedy,
-    make_env,
     start_run,
-    tabular_sizes,
 )
-from rlcourse.schedules import Schedule, as_schedule
+from rlcourse.schedules import Schedule
 
 __all__ = ["LinearQResult", "linear_q_learning"]
 
@@ -203,12 +200,7 @@ def linear_q_learning(
     >>> [env.unwrapped.action_labels[a] for a in result.policy[[0, 4, 7, 8, 9]]]
     ['up', 'up', 'right', 'right', 'right']
     """
-    env = make_env(env)
-    S, A = tabular_sizes(env)
-    n_episodes = check_n_episodes(n_episodes)
-    alpha = as_schedule(alpha, "alpha", allow_zero=False)
-    gamma = check_gamma(gamma)
-    epsilon = as_schedule(epsilon, "epsilon", allow_zero=True)
+    env, S, A, n_episodes, alpha, gamma, epsilon = check_control_args(env, n_episodes, alpha, gamma, epsilon)
     rows, d = _feature_rows(features, S, A)
     w = _initial_weights(w0, d)
     snapshots = check_snapshots(snapshots, n_episodes)

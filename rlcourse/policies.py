@@ -39,8 +39,10 @@ from gymnasium import spaces
 
 from rlcourse.dp import _policy_matrix
 from rlcourse.mdp import _env_name
+from rlcourse.schedules import Schedule, as_schedule
 
 __all__ = [
+    "check_control_args",
     "check_gamma",
     "check_n_episodes",
     "epsilon_greedy",
@@ -221,6 +223,21 @@ def check_n_episodes(n_episodes: Any) -> int:
     if n_episodes < 0:
         raise ValueError(f"n_episodes must be a non-negative integer; got {n_episodes}")
     return int(n_episodes)
+
+
+def check_control_args(
+    env: Any, n_episodes: Any, alpha: Any, gamma: Any, epsilon: Any
+) -> tuple[gym.Env, int, int, int, Schedule, float, Schedule]:
+    """The arguments every epsilon-greedy control learner takes, checked.
+
+    Returns ``(env, S, A, n_episodes, alpha, gamma, epsilon)``: the env made
+    (:func:`make_env`), its sizes (:func:`tabular_sizes`), and the step size
+    (never 0) and exploration rate (0 allowed) as schedules.
+    """
+    env = make_env(env)
+    S, A = tabular_sizes(env)
+    return (env, S, A, check_n_episodes(n_episodes), as_schedule(alpha, "alpha", allow_zero=False),
+            check_gamma(gamma), as_schedule(epsilon, "epsilon", allow_zero=True))
 
 
 def check_snapshots(snapshots: Any, n_episodes: int) -> tuple[int, ...]:
