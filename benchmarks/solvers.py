@@ -7,7 +7,11 @@ world's rules, +1 and -1 exits in the top-right corner, living reward
 everywhere.  Every solver gets the same problem:
 
 * rlcourse: the sparse ``(S * A, S)`` CSR form (and, for the small
-  problems, the dense form too).
+  problems, the dense form too).  At 10^6 states its sweeps are one
+  compiled loop (numba, :mod:`rlcourse._numba_sweeps`); rows
+  ``rlcourse-scipy`` time the same solve with ``RLCOURSE_NUMBA=0``, the
+  blocked scipy sweep rlcourse falls back to without numba (same values,
+  to the bit).
 * QuantEcon ``DiscreteDP`` in its sparse state-action-pair form
   (``s_indices``, ``a_indices``, ``R`` of shape ``(L,)``, ``Q`` a CSR
   matrix of shape ``(L, S + 1)``): the rows ``s * A + a`` of rlcourse's
@@ -70,7 +74,8 @@ of them alike), single-threaded
 (``OPENBLAS_NUM_THREADS=1`` etc.: the machine has 2 cores shared with other
 people, and none of the peers' solvers is multi-threaded), repeated and the
 best time kept.  Only the solve is timed, not building the problem (nor
-QuantEcon's numba compilation, done on a tiny problem first).
+the numba compilation of QuantEcon's functions and of rlcourse's sweep,
+done on a tiny problem first).
 
 The bandwidth bound is the time to read ``P`` once per sweep at the memory
 bandwidth measured by a large ``numpy.copyto`` (512 MiB into an array whose
@@ -89,7 +94,12 @@ policy iteration, with ``bytes(P_pi) = bytes(P_cont) / A``.  For context the
 header also prints how fast one core merely *reads* a large array
 (``np.dot`` of two 256 MiB arrays): on the course's 2-core machines that is
 about 14 GB/s against a copy figure of 22 to 25 GB/s, so merely reading
-``P`` takes one core 1.6 to 1.8 times the bound.
+``P`` takes one core 1.6 to 1.8 times the bound, and numpy merely summing
+everything a sweep reads (``P``, ``R``, ``v``: 208 MB at 10^6 states)
+2.2 to 2.5 times.  The compiled sweep measured 2.5 times the bound at 10^6
+states (16.5 ms per sweep; the blocked scipy sweep 3.5 times); the same
+code in a new process varies between about 17 and 25 ms per sweep on these
+shared machines, which is why every figure is the best of two processes.
 
 Run with ``python -m benchmarks.solvers`` (about 25 minutes, most of it in
 the 10^6-state problem and in the peers' hopeless policy iterations, cut at
@@ -225,10 +235,21 @@ def worker(spec: dict) -> dict:
     S = mdp.n_states
 
     if package.startswith("rlcourse"):
+        if package == "rlcourse-scipy":
+            os.environ["RLCOURSE_NUMBA"] = "0"  # the blocked scipy sweep instead of the compiled one
+        from rlcourse import dp
         from rlcourse.dp import modified_policy_iteration, policy_iteration, value_iteration
 
         if package == "rlcourse-dense":
             mdp = mdp.to_dense()
+        if large(kind, size):
+            # Compile (or load from numba's disk cache) the sweep of large sparse MDPs before timing,
+            # with and without greedy actions, as QuantEcon's numba functions are below.  Small
+            # problems never import numba (about 110 MB of the peak RSS).
+            saved, dp._BLOCKED_MIN_BYTES = dp._BLOCKED_MIN_BYTES, 0
+            value_iteration(build_mdp("grid", 3), tol=1e-3)
+            modified_policy_iteration(build_mdp("grid", 3), k=2, tol=1e-3)
+            dp._BLOCKED_MIN_BYTES = saved
 
         def solve():
             if method == "vi":
@@ -383,6 +404,25 @@ def read_bandwidth(nbytes: int = 2**29, repeat: int = 5) -> float:
     return nbytes / best
 
 
+def large(kind: str, size: int) -> bool:
+    """Whether rlcourse sweeps this problem with its large-MDP sweep (action values over 8 MiB)."""
+    from rlcourse import dp
+
+    S = size * size if kind == "grid" else None
+    return S is not None and 8 * S * 4 > dp._BLOCKED_MIN_BYTES
+
+
+def compiled_sweep() -> str | None:
+    """What compiles rlcourse's large-MDP sweep (numba and its version), or None if it is the scipy one."""
+    from rlcourse._kernels import bellman_sweep
+
+    if bellman_sweep() is None:
+        return None
+    import numba
+
+    return f"one compiled loop (numba {numba.__version__})"
+
+
 def available(package: str) -> str | None:
     """The installed version of a peer, or None."""
     from importlib.metadata import PackageNotFoundError, version
@@ -426,6 +466,9 @@ def main(argv: list[str] | None = None) -> None:
     print(f"memory bandwidth (np.copyto of 512 MiB, read + write, best of 5): {bandwidths[0] / 1e9:.1f} GB/s; "
           f"measured again before each problem, the bounds use the best so far")
     print(f"for context, one core reading (np.dot of two 256 MiB arrays): {read_bandwidth() / 1e9:.1f} GB/s")
+    compiled = compiled_sweep()
+    print(f"rlcourse's sweep of large sparse MDPs: {compiled or 'blocked scipy products (numba missing or RLCOURSE_NUMBA=0)'}"
+          + ("; rows rlcourse-scipy: the blocked scipy sweep it has without numba" if compiled else ""))
     print(f"gamma = {GAMMA}, tol = {TOL:g} (sup-norm error of VI's values), single-threaded, best of "
           f"{args.trials} interleaved processes x up to {args.repeat} runs, budget {args.budget:.0f} s per process\n")
 
@@ -438,6 +481,8 @@ def main(argv: list[str] | None = None) -> None:
             kind, size = PROBLEMS[problem]
             small = kind == "frozenlake" or size <= 10  # a dense P of 10^4 states would take 3.2 GB
             packages = ["rlcourse"] + (["rlcourse-dense"] if small else []) + [p for p in PEERS if versions[p]]
+            if compiled and large(kind, size):  # the same solve with the sweep rlcourse has without numba
+                packages.insert(1, "rlcourse-scipy")
             bandwidths.append(copy_bandwidth())
             bandwidth = max(bandwidths)
             print(f"{problem}: memory bandwidth now {bandwidths[-1] / 1e9:.1f} GB/s, bounds at {bandwidth / 1e9:.1f} GB/s",
@@ -446,7 +491,7 @@ def main(argv: list[str] | None = None) -> None:
                 # At 10^6 states a full policy iteration takes every package far past the budget
                 # (hundreds of rounds): there, all of them run the same first few rounds.
                 rounds = LARGE_PI_ROUNDS if method == "pi" and kind == "grid" and size >= 1000 else None
-                rows = [(p, p, rounds) for p in packages]
+                rows = [(p, p, rounds) for p in packages if p != "rlcourse-scipy" or method != "pi"]
                 results, values = {}, {}
                 run_trials(rows, problem, method, args, tmp, results, values)
                 ours = results["rlcourse"]
@@ -468,7 +513,7 @@ def main(argv: list[str] | None = None) -> None:
                     rss = f"{r['rss_mb']:.0f} MB" if "rss_mb" in r else ""
                     iters = str(r.get("iterations", ""))
                     bound = ratio_bound = rl_peer = ""
-                    if label == "rlcourse" and "best" in r:
+                    if package in ("rlcourse", "rlcourse-scipy") and "best" in r:
                         n = r["iterations"]
                         p_bytes = r["p_bytes"]
                         if method == "vi":

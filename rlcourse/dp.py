@@ -29,11 +29,15 @@ All solvers are pure functions; the iterative ones return frozen results.
 Dense and sparse MDPs (see :class:`~rlcourse.mdp.TabularMDP`) are accepted
 by every function, with the same results up to rounding.  Each sweep reads
 ``P`` once, into buffers allocated once per solve: for a dense MDP as one
-matrix-vector product of the ``(S * A, S)`` view of the array; for a sparse
-one block by block over the states (the sweeping solvers copy the CSR rows
-once, times ``gamma``, grouped in blocks of consecutive states), so that a
+matrix-vector product of the ``(S * A, S)`` view of the array; for a small
+sparse one as one CSR product; for a large sparse one as one compiled loop
+over the states (numba; :mod:`rlcourse._kernels`) that takes each state's
+action values, their max and the change without storing the action
+values, or, without numba, block by block over the states, so that a
 block's action values are still in the CPU cache when their max over
-actions and the change are taken.  For a sparse MDP, :func:`policy_chain`
+actions and the change are taken.  All give the same values to the bit
+(the sweeping solvers copy the CSR rows once, times ``gamma``, so that no
+sweep rescales ``v``).  For a sparse MDP, :func:`policy_chain`
 returns a sparse ``P_pi`` and exact evaluation is a sparse direct solve up
 to :data:`DIRECT_SOLVE_MAX_STATES` states and a Krylov solve above (see
 :func:`policy_evaluation_exact`).
@@ -47,6 +51,7 @@ from typing import Any, Literal
 
 import numpy as np
 
+from rlcourse._kernels import bellman_sweep, unsigned
 from rlcourse._results import frozen_result
 from rlcourse.mdp import PROBABILITY_ATOL, TabularMDP, format_label
 
@@ -1210,11 +1215,13 @@ def _backup(mdp: TabularMDP, v: np.ndarray, q: np.ndarray, scratch: np.ndarray) 
     return q
 
 
-#: A sparse sweep whose action values ``q`` (``8 S A`` bytes) exceed this runs over the states
-#: block by block: for each block, the product of the rows of all its state-action pairs, then the
-#: max over actions and the change, while the block's ``q`` is still in the CPU's cache, so that
-#: ``q`` never goes to main memory and back.  Smaller ``q`` stay in the last-level cache anyway,
-#: and blocks only add calls (see :class:`_Sweeper` for measurements).
+#: A sparse sweep whose action values ``q`` (``8 S A`` bytes) exceed this is the compiled sweep
+#: (numba), which never stores ``q``, or without numba runs over the states block by block: for
+#: each block, the product of the rows of all its state-action pairs, then the max over actions and
+#: the change, while the block's ``q`` is still in the CPU's cache, so that ``q`` never goes to
+#: main memory and back.  Smaller ``q`` stay in the last-level cache anyway, blocks only add calls
+#: (see :class:`_Sweeper` for measurements), and the compiled sweep is not worth compiling (about a
+#: second in a new process, before numba's disk cache has it).
 _BLOCKED_MIN_BYTES = 8 << 20
 
 #: A block spans about this many bytes of ``q`` and of ``P``'s rows: half of a 2 MiB L2 cache.
@@ -1228,8 +1235,15 @@ class _Sweeper:
     that no sweep rescales ``v``; one more copy of ``P_cont`` for the
     duration of the solve), action-major, and ``R`` likewise.
 
-    Large sparse MDPs (``q`` over :data:`_BLOCKED_MIN_BYTES`), with scipy's
-    in-place CSR kernel: the copy is grouped in blocks of consecutive states
+    Large sparse MDPs (``q`` over :data:`_BLOCKED_MIN_BYTES`): the compiled
+    sweep of :mod:`rlcourse._numba_sweeps` over the copy in ``P_cont``'s row
+    order, one pass that never stores ``q`` (17 to 25 ms per sweep at 10^6
+    states, against 22 to 32 ms for the blocked sweep below, depending on
+    the machine's load; the same bits).  ``backup`` is one scipy product,
+    which adds each row in the same order.
+
+    Without numba (or with ``RLCOURSE_NUMBA=0``), with scipy's in-place CSR
+    kernel: the copy is grouped in blocks of consecutive states
     (about :data:`_BLOCK_BYTES` each), action-major within a block (all
     the block's rows for action 0, then for action 1, ...).  A sweep then
     does, block by block: ``q = R`` (the block's rows), ``q += (gamma
@@ -1257,9 +1271,15 @@ class _Sweeper:
         S, A = mdp.n_states, mdp.n_actions
         self.S, self.A = S, A
         self.kernel = _sparse_kernel() if mdp.is_sparse else None
-        self.blocks = None
+        self.blocks = self.fused = None
         if self.kernel is not None and 8 * S * A > _BLOCKED_MIN_BYTES:
-            self._init_blocks(mdp)
+            self.fused = bellman_sweep()
+            if self.fused is not None:
+                self.M = _scaled_rows(mdp.P_cont, None, mdp.gamma)
+                self.b, self.R = mdp.R.reshape(S * A), mdp.R
+                self.indptr, self.indices = unsigned(self.M.indptr), unsigned(self.M.indices)
+            else:
+                self._init_blocks(mdp)
             return
         self.gamma = mdp.gamma
         self.scratch, self.diff = np.empty(S), np.empty(S)
@@ -1317,6 +1337,8 @@ class _Sweeper:
         If ``policy`` is given, the greedy actions of ``q`` (lowest index
         among ties) are written into it too.
         """
+        if self.fused is not None:
+            return float(self.fused(self.indptr, self.indices, self.M.data, self.R, v, out, policy))
         if self.blocks is None:
             _affine(self.M, v, self.gamma, self.b, self.q.reshape(-1), self.scratch)
             np.copyto(out, self._columns[0])
@@ -1359,6 +1381,10 @@ class _Sweeper:
 
     def backup(self, v: np.ndarray) -> np.ndarray:
         """The backup ``q = R + gamma P_cont v`` as a new ``(S, A)`` array (the same bits as in a sweep)."""
+        if self.fused is not None:  # scipy's kernel adds each row in the order the compiled sweep does
+            q = self.b.copy()
+            self.kernel(self.S * self.A, self.S, self.M.indptr, self.M.indices, self.M.data, v, q)
+            return q.reshape(self.S, self.A)
         if self.blocks is None:
             _affine(self.M, v, self.gamma, self.b, self.q.reshape(-1), self.scratch)
             return np.ascontiguousarray(self.q.T) if self.action_major else self.q.copy()
@@ -1370,9 +1396,9 @@ class _Sweeper:
         return full
 
 
-def _scaled_rows(P: Any, order: np.ndarray, gamma: float) -> Any:
-    """A CSR copy of the rows ``order`` of ``P``, times ``gamma``."""
-    M = P[order]
+def _scaled_rows(P: Any, order: np.ndarray | None, gamma: float) -> Any:
+    """A CSR copy of the rows ``order`` of ``P`` (all, in their order, if None), times ``gamma``."""
+    M = P.copy() if order is None else P[order]
     if not M.data.flags.writeable or np.shares_memory(M.data, P.data):
         M = M.copy()
     M.data *= gamma

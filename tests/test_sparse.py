@@ -5,6 +5,7 @@ benchmarks/solvers.py, not here.)"""
 
 import dataclasses
 import re
+import sys
 import warnings
 
 import gymnasium as gym
@@ -12,7 +13,8 @@ import numpy as np
 import pytest
 import scipy.sparse
 
-from rlcourse import dp
+from rlcourse import _kernels, dp
+from rlcourse._kernels import bellman_sweep, unsigned
 from rlcourse._grid import RUSSELL_NORVIG_LAYOUT, RUSSELL_NORVIG_TERMINALS, grid_model
 from rlcourse.dp import (
     ConvergenceWarning,
@@ -184,19 +186,61 @@ def test_to_dense_refuses_a_huge_array():
         big.to_dense()
 
 
-@pytest.mark.parametrize("blocked", [False, True])
-def test_matvec_fallback_without_scipys_kernel(monkeypatch, blocked):
+# ----------------------------------------------------------------------
+# Sweeps of large sparse MDPs: compiled (numba) or blocked (scipy), the same bits as whole sweeps
+# ----------------------------------------------------------------------
+
+#: How a sparse sweep runs: "whole" (one product into a full q; small MDPs), "fused" (the compiled
+#: sweep of rlcourse._numba_sweeps; large MDPs), "blocked" (scipy block by block; large MDPs without
+#: numba or with RLCOURSE_NUMBA=0).
+KINDS = ("whole", "fused", "blocked")
+
+
+def use(patch, kind, block_bytes=700):
+    """Make every sparse MDP's sweeps of ``kind``, whatever its size."""
+    if kind != "whole":
+        patch.setattr(dp, "_BLOCKED_MIN_BYTES", 0)
+    if kind == "blocked":
+        patch.setattr(dp, "bellman_sweep", lambda: None)
+        patch.setattr(dp, "_BLOCK_BYTES", block_bytes)
+
+
+def kind_of(sweeper):
+    return "fused" if sweeper.fused is not None else "blocked" if sweeper.blocks is not None else "whole"
+
+
+def test_numba_is_there_and_compiles_the_sweep():
+    """rlcourse depends on numba: the compiled sweep must be the one large MDPs get (no silent fallback)."""
+    assert callable(bellman_sweep())
+    assert kind_of(dp._Sweeper(grid_world(600, 600))) == "fused"  # q: 360000 * 4 * 8 bytes > 8 MiB
+
+
+def test_numba_can_be_switched_off_or_missing(monkeypatch):
+    monkeypatch.setattr(_kernels, "_sweep", "not loaded")
+    monkeypatch.setenv("RLCOURSE_NUMBA", "0")
+    assert bellman_sweep() is None
+    monkeypatch.setattr(_kernels, "_sweep", "not loaded")
+    monkeypatch.delenv("RLCOURSE_NUMBA")
+    monkeypatch.setitem(sys.modules, "rlcourse._numba_sweeps", None)  # import fails: as without numba
+    assert bellman_sweep() is None
+    monkeypatch.setattr(dp, "_BLOCKED_MIN_BYTES", 0)
+    assert kind_of(dp._Sweeper(grid_world(5, 5))) == "blocked"
+    monkeypatch.setattr(_kernels, "_sweep", "not loaded")
+    monkeypatch.delitem(sys.modules, "rlcourse._numba_sweeps")
+    assert callable(bellman_sweep())
+
+
+@pytest.mark.parametrize("kind", KINDS)
+def test_matvec_fallback_without_scipys_kernel(monkeypatch, kind):
     """The public scipy product (one allocation) gives the same backups as the in-place kernel."""
     mdp = random_mdp(15, 3, rng=4, n_successors=4, sparse=True)
-    if blocked:
-        monkeypatch.setattr(dp, "_BLOCKED_MIN_BYTES", 0)
-        monkeypatch.setattr(dp, "_BLOCK_BYTES", 1000)
+    use(monkeypatch, kind, 1000)
     fast = value_iteration(mdp, tol=1e-10)
     fast_mpi = modified_policy_iteration(mdp, k=3, tol=1e-10)
     assert callable(dp._csr_matvec)  # scipy's in-place kernel is there and was used
-    assert (dp._Sweeper(mdp).blocks is not None) == blocked
+    assert kind_of(dp._Sweeper(mdp)) == kind
     monkeypatch.setattr(dp, "_csr_matvec", None)
-    assert dp._Sweeper(mdp).blocks is None  # no blocks without the kernel
+    assert kind_of(dp._Sweeper(mdp)) == "whole"  # without the kernel, neither blocks nor the compiled sweep
     slow = value_iteration(mdp, tol=1e-10)
     np.testing.assert_allclose(slow.v, fast.v, atol=1e-14)
     assert slow.iterations == fast.iterations
@@ -206,13 +250,8 @@ def test_matvec_fallback_without_scipys_kernel(monkeypatch, blocked):
     np.testing.assert_array_equal(slow_mpi.policy, fast_mpi.policy)
 
 
-# ----------------------------------------------------------------------
-# Blocked sweeps (large sparse MDPs): the same bits as whole sweeps, for any block size
-# ----------------------------------------------------------------------
-
-
-def blocked_cases():
-    """Sparse MDPs with terminal states, empty rows, one action, many actions."""
+def large_cases():
+    """Sparse MDPs with terminal states (empty rows), rows of 1 to 9 entries, one action, many actions."""
     walls = [(3, 3), (4, 3), (5, 5), (9, 2)]
     rng = np.random.default_rng(7)
     base = random_mdp(40, 5, rng, gamma=0.95, n_successors=3)
@@ -220,9 +259,11 @@ def blocked_cases():
     terminal[[0, 17, 39]] = True
     return [
         grid_world(11, 13, walls=walls, noise=0.3, gamma=0.97),
+        grid_world(6, 7, noise=0.0, gamma=0.9),  # deterministic: one entry per row
         TabularMDP(base.P, base.R, 0.95, terminal).to_sparse(),
         random_mdp(23, 1, 8, gamma=0.9, n_successors=2, sparse=True),
         random_mdp(9, 7, 9, gamma=0.8, sparse=True),
+        random_mdp(30, 4, 10, gamma=0.9, n_successors=5, sparse=True),
     ]
 
 
@@ -232,44 +273,46 @@ def same_result(a, b):
     assert a.iterations == b.iterations and a.converged == b.converged
 
 
-@pytest.mark.parametrize("block_bytes", [1, 150, 700, 10**6])
-def test_blocks_do_not_change_a_single_bit(monkeypatch, block_bytes):
-    """One state per block, a few states (an uneven last block), or a single block: the floats of
-    whole sweeps, which small problems use."""
-    for mdp in blocked_cases():
-        assert dp._Sweeper(mdp).blocks is None
+@pytest.mark.parametrize("kind,block_bytes", [("fused", None), ("blocked", 1), ("blocked", 150), ("blocked", 700),
+                                              ("blocked", 10**6)])  # fmt: skip
+def test_large_sweeps_do_not_change_a_single_bit(monkeypatch, kind, block_bytes):
+    """The compiled sweep, and blocks of one state, a few states (an uneven last block) or a single
+    block: the floats of whole sweeps, which small problems use."""
+    for mdp in large_cases():
+        assert kind_of(dp._Sweeper(mdp)) == "whole"
         whole = value_iteration(mdp, tol=1e-9), modified_policy_iteration(mdp, k=3, tol=1e-9)
         with monkeypatch.context() as patch:
-            patch.setattr(dp, "_BLOCKED_MIN_BYTES", 0)
-            patch.setattr(dp, "_BLOCK_BYTES", block_bytes)
+            use(patch, kind, block_bytes)
             sweeper = dp._Sweeper(mdp)
-            assert (len(sweeper.blocks) > 1) == (block_bytes < 10**6)
-            assert sum(s1 - s0 for s0, s1, *_ in sweeper.blocks) == mdp.n_states
-            blocked = value_iteration(mdp, tol=1e-9), modified_policy_iteration(mdp, k=3, tol=1e-9)
-        for a, b in zip(whole, blocked):
+            assert kind_of(sweeper) == kind
+            if kind == "blocked":
+                assert (len(sweeper.blocks) > 1) == (block_bytes < 10**6)
+                assert sum(s1 - s0 for s0, s1, *_ in sweeper.blocks) == mdp.n_states
+            large = value_iteration(mdp, tol=1e-9), modified_policy_iteration(mdp, k=3, tol=1e-9)
+        for a, b in zip(whole, large):
             same_result(a, b)
             np.testing.assert_array_equal(b.v, b.q.max(axis=1))
 
 
-def test_sweeps_are_blocked_above_the_documented_size(monkeypatch):
+def test_large_sweeps_above_the_documented_size(monkeypatch):
     mdp = grid_world(20, 20)  # q: 400 * 4 * 8 = 12800 bytes
     monkeypatch.setattr(dp, "_BLOCKED_MIN_BYTES", 12800)
-    assert dp._Sweeper(mdp).blocks is None
+    assert kind_of(dp._Sweeper(mdp)) == "whole"
     monkeypatch.setattr(dp, "_BLOCKED_MIN_BYTES", 12799)
+    assert kind_of(dp._Sweeper(mdp)) == "fused"
+    monkeypatch.setattr(dp, "bellman_sweep", lambda: None)
     assert len(dp._Sweeper(mdp).blocks) == 1  # 400 states in one block of at most 1 MiB
-    assert dp._Sweeper(mdp.to_dense()).blocks is None  # dense MDPs are never blocked
+    assert kind_of(dp._Sweeper(mdp.to_dense())) == "whole"  # dense MDPs: always one product
 
 
-@pytest.mark.parametrize("blocked", [False, True])
-def test_a_sweep_is_one_bellman_backup_its_max_and_greedy_actions(monkeypatch, blocked):
-    if blocked:
-        monkeypatch.setattr(dp, "_BLOCKED_MIN_BYTES", 0)
-        monkeypatch.setattr(dp, "_BLOCK_BYTES", 700)
+@pytest.mark.parametrize("kind", KINDS)
+def test_a_sweep_is_one_bellman_backup_its_max_and_greedy_actions(monkeypatch, kind):
+    use(monkeypatch, kind)
     rng = np.random.default_rng(11)
-    cases = blocked_cases()
-    for mdp in cases + ([] if blocked else [m.to_dense() for m in cases]):
+    cases = large_cases()
+    for mdp in cases + ([m.to_dense() for m in cases] if kind == "whole" else []):
         sweeper = dp._Sweeper(mdp)
-        assert (sweeper.blocks is not None) == blocked
+        assert kind_of(sweeper) == kind
         v = rng.standard_normal(mdp.n_states)
         out = np.empty(mdp.n_states)
         policy = np.full(mdp.n_states, -1)
@@ -280,31 +323,64 @@ def test_a_sweep_is_one_bellman_backup_its_max_and_greedy_actions(monkeypatch, b
         np.testing.assert_array_equal(out, q.max(axis=1))
         np.testing.assert_array_equal(policy, np.argmax(q, axis=1))
         assert change == np.max(np.abs(out - v))
+        out_without = np.empty(mdp.n_states)
+        assert sweeper.sweep(v, out_without) == change  # without greedy actions: the same sweep
+        np.testing.assert_array_equal(out_without, out)
 
 
+@pytest.mark.parametrize("kind", ["fused", "blocked"])
 @pytest.mark.parametrize("A", [1, 2, 3, 7, 300])
-def test_greedy_actions_of_a_block_break_ties_like_argmax(monkeypatch, A):
-    """The lowest index among equal maxima, with many ties (small integers) and a wide uint16 count."""
-    monkeypatch.setattr(dp, "_BLOCKED_MIN_BYTES", 0)
-    sweeper = dp._Sweeper(random_mdp(40, A, 1, n_successors=2, sparse=True))
-    q = np.random.default_rng(A).integers(0, 3, size=(A, 40)).astype(float)
-    out = np.empty(40, dtype=np.intp)
-    sweeper._first_max(q, q.max(axis=0), out)
-    np.testing.assert_array_equal(out, np.argmax(q, axis=0))
+def test_greedy_actions_of_large_sweeps_break_ties_like_argmax(monkeypatch, kind, A):
+    """The lowest index among equal maxima, with many ties: integer rewards, one successor per row and
+    integer values with gamma = 1/2, so that every action value is exact; A = 300 needs a uint16 count
+    in the blocked sweep."""
+    use(monkeypatch, kind)
+    rng = np.random.default_rng(A)
+    S = 40
+    P = np.zeros((S, A, S))
+    P[np.arange(S)[:, None], np.arange(A), rng.integers(0, S, size=(S, A))] = 1.0
+    mdp = TabularMDP(P, rng.integers(0, 3, size=(S, A)).astype(float), 0.5).to_sparse()
+    sweeper = dp._Sweeper(mdp)
+    assert kind_of(sweeper) == kind
+    v = 2.0 * rng.integers(0, 2, size=S)
+    out, policy = np.empty(S), np.full(S, -1)
+    sweeper.sweep(v, out, policy)
+    q = bellman_backup(mdp, v)
+    assert len(np.unique(q)) <= 5 and (np.sum(q == q.max(axis=1, keepdims=True), axis=1) > 1).any() == (A > 1)
+    np.testing.assert_array_equal(policy, np.argmax(q, axis=1))
+    np.testing.assert_array_equal(out, q.max(axis=1))
 
 
-@pytest.mark.parametrize("blocked", [False, True])
-def test_a_nan_change_is_never_convergence(monkeypatch, blocked):
-    """A NaN in one block's change makes the sweep's change NaN, as abs and max of the whole would."""
-    if blocked:
-        monkeypatch.setattr(dp, "_BLOCKED_MIN_BYTES", 0)
-        monkeypatch.setattr(dp, "_BLOCK_BYTES", 700)
+@pytest.mark.parametrize("kind", KINDS)
+def test_a_nan_change_is_never_convergence(monkeypatch, kind):
+    """A NaN in one state makes the sweep's change NaN, as abs and max of the whole would."""
+    use(monkeypatch, kind)
     mdp = grid_world(12, 12)
+    assert kind_of(dp._Sweeper(mdp)) == kind
     v0 = policy_iteration(mdp).v.copy()  # the answer, except in one state
     v0[70] = np.nan
     with pytest.warns(ConvergenceWarning, match="value_iteration did not converge"):
         result = value_iteration(mdp, v0=v0, max_iter=3)
     assert np.isnan(result.history).all() and not result.converged
+    assert np.isnan(result.v[[70, 71, 69]]).all()  # the NaN spreads to the neighbours, as in every sweep
+
+
+def test_the_compiled_sweep_takes_32_and_64_bit_indices():
+    """scipy uses int64 index arrays for matrices beyond 2**31 entries: the same sweep, the same bits."""
+    mdp = random_mdp(50, 3, 5, gamma=0.9, n_successors=4, sparse=True)
+    sweep, P = bellman_sweep(), mdp.P_cont
+    v = np.random.default_rng(5).standard_normal(50)
+    results = []
+    for dtype in (np.int32, np.int64):
+        out, policy = np.empty(50), np.empty(50, dtype=np.intp)
+        indptr, indices = unsigned(P.indptr.astype(dtype)), unsigned(P.indices.astype(dtype))
+        assert indices.dtype == (np.uint32 if dtype is np.int32 else np.uint64)
+        change = sweep(indptr, indices, P.data * 0.9, mdp.R, v, out, policy)
+        results.append((change, out, policy))
+    assert results[0][0] == results[1][0]
+    np.testing.assert_array_equal(results[0][1], results[1][1])
+    np.testing.assert_array_equal(results[0][2], results[1][2])
+    np.testing.assert_allclose(results[0][1], bellman_backup(mdp, v).max(axis=1), rtol=1e-14)
 
 
 # ----------------------------------------------------------------------
