@@ -8,7 +8,9 @@ took 2.4 to 2.7 times the time of reading ``P`` once at copy bandwidth
 compiled sweep (:mod:`rlcourse._numba_sweeps`) is one loop over the
 states that does all of it and never stores ``q``, with the same
 floating-point operations in the same order, so the same values to the
-bit.  ``benchmarks/solvers.py`` measures it.
+bit, and prefetches what it streams through: 12 to 14 ms per sweep at
+10^6 states against 22 to 32 for the scipy sweep, 2.0 to 2.2 times the
+bandwidth bound (``benchmarks/solvers.py``).
 
 ``numba`` is imported only when a large sparse MDP is first solved (about
 half a second) and the sweep is compiled then (about a second, cached on
@@ -28,7 +30,7 @@ _sweep: Any = "not loaded"
 
 
 def bellman_sweep():
-    """The compiled ``sweep(indptr, indices, data, b, v, out, policy) -> change`` (see :mod:`rlcourse._numba_sweeps`), or None."""
+    """The compiled ``sweep(indptr, indices, data, b, v, out, n_actions, policy) -> change`` (see :mod:`rlcourse._numba_sweeps`), or None."""
     global _sweep
     if isinstance(_sweep, str):
         _sweep = None

@@ -1237,7 +1237,7 @@ class _Sweeper:
 
     Large sparse MDPs (``q`` over :data:`_BLOCKED_MIN_BYTES`): the compiled
     sweep of :mod:`rlcourse._numba_sweeps` over the copy in ``P_cont``'s row
-    order, one pass that never stores ``q`` (17 to 25 ms per sweep at 10^6
+    order, one pass that never stores ``q`` (12 to 14 ms per sweep at 10^6
     states, against 22 to 32 ms for the blocked sweep below, depending on
     the machine's load; the same bits).  ``backup`` is one scipy product,
     which adds each row in the same order.
@@ -1276,7 +1276,7 @@ class _Sweeper:
             self.fused = bellman_sweep()
             if self.fused is not None:
                 self.M = _scaled_rows(mdp.P_cont, None, mdp.gamma)
-                self.b, self.R = mdp.R.reshape(S * A), mdp.R
+                self.b = np.ascontiguousarray(mdp.R).reshape(S * A)
                 self.indptr, self.indices = unsigned(self.M.indptr), unsigned(self.M.indices)
             else:
                 self._init_blocks(mdp)
@@ -1338,7 +1338,7 @@ class _Sweeper:
         among ties) are written into it too.
         """
         if self.fused is not None:
-            return float(self.fused(self.indptr, self.indices, self.M.data, self.R, v, out, policy))
+            return float(self.fused(self.indptr, self.indices, self.M.data, self.b, v, out, self.A, policy))
         if self.blocks is None:
             _affine(self.M, v, self.gamma, self.b, self.q.reshape(-1), self.scratch)
             np.copyto(out, self._columns[0])

@@ -375,7 +375,7 @@ def test_the_compiled_sweep_takes_32_and_64_bit_indices():
         out, policy = np.empty(50), np.empty(50, dtype=np.intp)
         indptr, indices = unsigned(P.indptr.astype(dtype)), unsigned(P.indices.astype(dtype))
         assert indices.dtype == (np.uint32 if dtype is np.int32 else np.uint64)
-        change = sweep(indptr, indices, P.data * 0.9, mdp.R, v, out, policy)
+        change = sweep(indptr, indices, P.data * 0.9, mdp.R.ravel(), v, out, 3, policy)
         results.append((change, out, policy))
     assert results[0][0] == results[1][0]
     np.testing.assert_array_equal(results[0][1], results[1][1])
