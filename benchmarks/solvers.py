@@ -96,10 +96,11 @@ header also prints how fast one core merely *reads* a large array
 about 14 GB/s against a copy figure of 22 to 25 GB/s, so merely reading
 ``P`` takes one core 1.6 to 1.8 times the bound, and numpy merely summing
 everything a sweep reads (``P``, ``R``, ``v``: 208 MB at 10^6 states)
-2.2 to 2.5 times.  The compiled sweep measured 2.5 times the bound at 10^6
-states (16.5 ms per sweep; the blocked scipy sweep 3.5 times); the same
-code in a new process varies between about 17 and 25 ms per sweep on these
-shared machines, which is why every figure is the best of two processes.
+2.2 to 2.5 times: rlcourse's compiled sweep gets below that by
+prefetching (1.8 times the bound at 10^6 states, 11.7 ms per sweep; the
+blocked scipy sweep 3.7 times).  The same code in a new process varies by
+up to 20 % per sweep on these shared machines, which is why every figure
+is the best of two processes.
 
 Run with ``python -m benchmarks.solvers`` (about 25 minutes, most of it in
 the 10^6-state problem and in the peers' hopeless policy iterations, cut at
