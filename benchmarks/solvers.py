@@ -248,8 +248,9 @@ def worker(spec: dict) -> dict:
             # with and without greedy actions, as QuantEcon's numba functions are below.  Small
             # problems never import numba (about 110 MB of the peak RSS).
             saved, dp._BLOCKED_MIN_BYTES = dp._BLOCKED_MIN_BYTES, 0
-            value_iteration(build_mdp("grid", 3), tol=1e-3)
-            modified_policy_iteration(build_mdp("grid", 3), k=2, tol=1e-3)
+            tiny = build_mdp("grid", 3)
+            value_iteration(tiny, tol=1e-3)
+            modified_policy_iteration(tiny, k=2, tol=1e-3)
             dp._BLOCKED_MIN_BYTES = saved
 
         def solve():
@@ -406,11 +407,10 @@ def read_bandwidth(nbytes: int = 2**29, repeat: int = 5) -> float:
 
 
 def large(kind: str, size: int) -> bool:
-    """Whether rlcourse sweeps this problem with its large-MDP sweep (action values over 8 MiB)."""
+    """Whether rlcourse sweeps this problem (4 actions, ``size * size`` states) with its large-MDP sweep."""
     from rlcourse import dp
 
-    S = size * size if kind == "grid" else None
-    return S is not None and 8 * S * 4 > dp._BLOCKED_MIN_BYTES
+    return dp._large_sweeps(size * size, 4)
 
 
 def compiled_sweep() -> str | None:

@@ -1168,14 +1168,15 @@ def _require_proper(mdp: TabularMDP, P_pi: Any) -> None:
 # ----------------------------------------------------------------------
 
 
-def _affine(M: Any, x: np.ndarray, gamma: float, b: np.ndarray, out: np.ndarray, scratch: np.ndarray) -> np.ndarray:
+def _affine(M: Any, x: np.ndarray, gamma: float, b: np.ndarray, out: np.ndarray, scratch: np.ndarray | None) -> np.ndarray:
     """``out = b + gamma * (M @ x)`` into ``out``, reading ``M`` once.
 
     ``M`` is a C-contiguous 2-D array or a CSR matrix with ``M.shape[0] ==
     out.size``; ``out`` and ``b`` are flat (or flat views).  For a CSR
     matrix, scipy's own kernel accumulates ``out += M @ (gamma x)`` into
     ``out`` after ``out`` is set to ``b``, so nothing is allocated
-    (``scratch``, of the size of ``x``, holds ``gamma x``).  Without that
+    (``scratch``, of the size of ``x``, holds ``gamma x``; None will do when
+    ``gamma`` is 1).  Without that
     kernel (a future scipy), one array of the size of ``out`` is allocated
     per call.
     """
@@ -1224,6 +1225,11 @@ def _backup(mdp: TabularMDP, v: np.ndarray, q: np.ndarray, scratch: np.ndarray) 
 #: second in a new process, before numba's disk cache has it).
 _BLOCKED_MIN_BYTES = 8 << 20
 
+
+def _large_sweeps(n_states: int, n_actions: int) -> bool:
+    """Whether a sparse MDP of this size is swept by the compiled (or blocked) sweep: ``q`` over :data:`_BLOCKED_MIN_BYTES`."""
+    return 8 * n_states * n_actions > _BLOCKED_MIN_BYTES
+
 #: A block spans about this many bytes of ``q`` and of ``P``'s rows: half of a 2 MiB L2 cache.
 _BLOCK_BYTES = 1 << 20
 
@@ -1233,7 +1239,9 @@ class _Sweeper:
 
     A sparse MDP's rows of ``gamma * P_cont`` are copied once per solve (so
     that no sweep rescales ``v``; one more copy of ``P_cont`` for the
-    duration of the solve), action-major, and ``R`` likewise.
+    duration of the solve): in ``P_cont``'s row order for the compiled
+    sweep, in the orders described below for the others (and ``R`` with
+    them).
 
     Large sparse MDPs (``q`` over :data:`_BLOCKED_MIN_BYTES`): the compiled
     sweep of :mod:`rlcourse._numba_sweeps` over the copy in ``P_cont``'s row
@@ -1272,7 +1280,7 @@ class _Sweeper:
         self.S, self.A = S, A
         self.kernel = _sparse_kernel() if mdp.is_sparse else None
         self.blocks = self.fused = None
-        if self.kernel is not None and 8 * S * A > _BLOCKED_MIN_BYTES:
+        if self.kernel is not None and _large_sweeps(S, A):
             self.fused = bellman_sweep()
             if self.fused is not None:
                 self.M = _scaled_rows(mdp.P_cont, None, mdp.gamma)
@@ -1382,9 +1390,9 @@ class _Sweeper:
     def backup(self, v: np.ndarray) -> np.ndarray:
         """The backup ``q = R + gamma P_cont v`` as a new ``(S, A)`` array (the same bits as in a sweep)."""
         if self.fused is not None:  # scipy's kernel adds each row in the order the compiled sweep does
-            q = self.b.copy()
-            self.kernel(self.S * self.A, self.S, self.M.indptr, self.M.indices, self.M.data, v, q)
-            return q.reshape(self.S, self.A)
+            q = np.empty((self.S, self.A))
+            _affine(self.M, v, 1.0, self.b, q.reshape(-1), None)  # M is gamma P_cont already
+            return q
         if self.blocks is None:
             _affine(self.M, v, self.gamma, self.b, self.q.reshape(-1), self.scratch)
             return np.ascontiguousarray(self.q.T) if self.action_major else self.q.copy()
