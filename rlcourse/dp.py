@@ -62,6 +62,7 @@ _csr_matvec: Any = "not loaded"
 
 __all__ = [
     "DIRECT_SOLVE_MAX_STATES",
+    "TIE_RTOL",
     "ConvergenceWarning",
     "ModifiedPolicyIterationResult",
     "PolicyEvaluationResult",
@@ -254,16 +255,28 @@ def bellman_backup(mdp: TabularMDP, v: np.ndarray) -> np.ndarray:
     return _backup(mdp, np.ascontiguousarray(v), q, np.empty(mdp.n_states))
 
 
-def greedy_policy(q: np.ndarray) -> np.ndarray:
-    """The greedy policy :math:`\\pi(s) = \\arg\\max_a q(s, a)`.
+#: Ties of :func:`greedy_policy`: actions whose values are within this much of the best, times
+#: ``max(1, largest |best value|)``, count as tied.  Values that are equal in exact arithmetic come out of a BLAS
+#: product or a sum a few ulps apart, in an order that depends on the CPU (its SIMD width, FMA and
+#: BLAS kernel); an exact-tie rule would then pick a different action on another machine.
+TIE_RTOL = 1e-12
+
+
+def greedy_policy(q: np.ndarray, *, rtol: float = TIE_RTOL) -> np.ndarray:
+    """The greedy policy :math:`\\pi(s) = \\arg\\max_a q(s, a)`, the same on every machine.
 
     Ties are broken deterministically in favour of the **lowest action
-    index**, and only exact ties count: use :func:`optimal_actions` to
-    compare policies up to a tolerance.
+    index**, and values within ``rtol * max(1, max_s |max_a q(s, a)|)`` of a state's best
+    count as tied: two actions whose values are equal in exact arithmetic
+    differ by rounding only, and which of them rounds higher depends on the
+    CPU.  Use :func:`optimal_actions` to compare policies up to a looser
+    tolerance.
 
     Parameters
     ----------
     q : array_like, shape (S, A)
+    rtol : float
+        Relative tie tolerance (default :data:`TIE_RTOL`); 0 for exact ties only.
 
     Returns
     -------
@@ -273,9 +286,20 @@ def greedy_policy(q: np.ndarray) -> np.ndarray:
     --------
     >>> greedy_policy([[1.0, 2.0, 2.0], [3.0, 3.0, 0.0]]).tolist()
     [1, 0]
+    >>> greedy_policy([[0.3, 0.1 + 0.2]]).tolist()   # 0.30000000000000004: a tie up to rounding
+    [0]
+    >>> greedy_policy([[0.3, 0.1 + 0.2]], rtol=0).tolist()
+    [1]
     """
     q = _check_q(q)
-    return np.argmax(q, axis=1)
+    if not (isinstance(rtol, (int, float, np.floating)) and 0 <= rtol < 1):
+        raise ValueError(f"rtol must be a number in [0, 1); got {rtol!r}")
+    best = q.max(axis=1, keepdims=True)
+    if rtol == 0 or q.size == 0:
+        return np.argmax(q, axis=1)
+    finite = np.abs(best[np.isfinite(best)])
+    scale = max(1.0, float(finite.max(initial=0.0)))
+    return np.argmax(q >= best - rtol * scale, axis=1)
 
 
 def optimal_actions(q: np.ndarray, *, atol: float = 1e-8) -> np.ndarray:

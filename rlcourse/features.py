@@ -40,6 +40,14 @@ ways to bring the action in:
 With one-hot features (a single 1 at position ``s * A + a``),
 ``Q = F @ w`` *is* a table: ``w`` reshaped to ``(S, A)``, and linear
 Q-learning is exactly tabular Q-learning.
+
+**Same bits on every machine.**  :func:`action_values` (and
+:meth:`Features.q`) compute ``w . f(s, a)`` as elementwise products summed
+along the feature axis in a fixed order, not with ``@``: a BLAS dot product
+rounds differently on each CPU (SIMD width, FMA, kernel family), and in a
+learner one last-bit difference can flip a greedy choice and send the whole
+run elsewhere.  Elementwise products and numpy's sum along one contiguous
+axis are the same IEEE operations in the same order everywhere.
 """
 
 from __future__ import annotations
@@ -56,6 +64,7 @@ from rlcourse.mdp import TabularMDP
 __all__ = [
     "GRID_MOVES",
     "Features",
+    "action_values",
     "check_weights",
     "cross_actions",
     "grid_cell_features",
@@ -147,12 +156,32 @@ class Features:
         return self.F.reshape(-1, self.dim)
 
     def q(self, w: Any) -> np.ndarray:
-        """The action values ``Q = F @ w``, shape ``(S, A)``."""
-        return self.F @ check_weights(w, self.dim)
+        """The action values ``Q = F @ w``, shape ``(S, A)`` (by :func:`action_values`)."""
+        return action_values(self.F, check_weights(w, self.dim))
 
     def __call__(self, s: int, a: int) -> np.ndarray:
         """The feature vector ``f(s, a) = F[s, a]``."""
         return self.F[s, a]
+
+
+def action_values(F: np.ndarray, w: np.ndarray) -> np.ndarray:
+    """``F @ w`` over the last axis, summed in a fixed order: the same bits on every machine.
+
+    ``F`` has shape ``(..., d)`` (one feature vector, the ``(A, d)`` rows of
+    one state, or the whole ``(S, A, d)`` array) and ``w`` shape ``(d,)``.
+    The products ``F[..., i] * w[i]`` are exact IEEE operations and their
+    sum along the last (contiguous) axis is done in one fixed order, so,
+    unlike ``F @ w`` (a BLAS call whose rounding depends on the CPU), the
+    result does not depend on the machine.  Within rounding it equals
+    ``F @ w``.
+
+    Examples
+    --------
+    >>> F = np.array([[1.0, 2.0, 0.5], [0.0, 1.0, 1.0]])
+    >>> action_values(F, np.array([0.1, 0.2, 0.3])).tolist()
+    [0.65, 0.5]
+    """
+    return (np.asarray(F) * w).sum(axis=-1)
 
 
 def check_weights(w: Any, d: int, name: str = "w") -> np.ndarray:

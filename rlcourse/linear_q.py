@@ -36,6 +36,15 @@ epsilon-greedy choice with a random tie-break
 ``Q_w(s, .)``, the same schedules and visit clocks (``N(s, a)`` for
 ``alpha``, ``N(s)`` for ``epsilon``), and the target bootstraps on
 ``terminated`` only, never on ``truncated``.
+
+**Same bits on every machine.**  Every quantity the learner decides on is
+computed with elementwise IEEE operations in a fixed order: ``Q_w(s, .)``
+by :func:`rlcourse.features.action_values` (not ``f @ w``, a BLAS product
+whose last bits depend on the CPU), the TD error and the update
+``w += alpha delta f``.  So :func:`linear_q_learning` takes the same path
+and returns the same weights, to the bit, on every CPU for the same seed
+(given features computed the same way; a feature *function* that uses
+``@`` or transcendental numpy functions inside may not be).
 """
 
 from __future__ import annotations
@@ -51,7 +60,7 @@ from tqdm.auto import trange
 
 from rlcourse._results import frozen_result
 from rlcourse.dp import greedy_policy
-from rlcourse.features import Features, check_weights
+from rlcourse.features import Features, action_values, check_weights
 from rlcourse.policies import (
     check_control_args,
     check_snapshots,
@@ -76,7 +85,8 @@ class LinearQResult:
         The learned weights.
     q : ndarray, shape (S, A)
         The action values :math:`Q_w(s, a) = w \\cdot f(s, a)` of every
-        state-action pair (``F @ w``), computed once at the end.
+        state-action pair (``F @ w`` by :func:`rlcourse.features.action_values`,
+        the same bits on every machine), computed once at the end.
     policy : ndarray of int, shape (S,)
         The greedy policy of ``q`` (``rlcourse.dp.greedy_policy``: exact
         ties go to the lowest action index).
@@ -222,8 +232,9 @@ def linear_q_learning(
             s = int(s)
             f_s = rows(s)  # (A, d): the features of (s, a) for every action a
             while True:
-                # Act epsilon-greedily with respect to Q_w(s, .) = f(s, .) @ w.
-                q_s = f_s @ w
+                # Act epsilon-greedily with respect to Q_w(s, .) = f(s, .) . w, summed in a fixed
+                # order (action_values) so that no CPU's rounding flips a greedy choice.
+                q_s = action_values(f_s, w)
                 n_s[s] += 1
                 a = epsilon_greedy(q_s, epsilon.value(k, n_s[s]), rng)
                 s_next, r, terminated, truncated, _ = env.step(a)
@@ -231,7 +242,7 @@ def linear_q_learning(
 
                 # Bootstrap on `terminated` only: a truncated episode's last state still has a future.
                 f_next = rows(s_next)
-                target = r if terminated else r + gamma * float((f_next @ w).max())
+                target = r if terminated else r + gamma * float(action_values(f_next, w).max())
                 delta = target - float(q_s[a])
                 if not math.isfinite(delta):
                     raise FloatingPointError(
@@ -253,7 +264,7 @@ def linear_q_learning(
     if not np.all(np.isfinite(w)):
         raise FloatingPointError("linear Q-learning diverged: the weights are not finite; use a smaller alpha")
     all_rows = np.stack([rows(s) for s in range(S)])  # (S, A, d)
-    q = all_rows @ w
+    q = action_values(all_rows, w)
     return frozen_result(
         LinearQResult,
         w=w,
@@ -265,7 +276,7 @@ def linear_q_learning(
         n_steps=int(lengths.sum()),
         snapshot_episodes=snapshots,
         w_snapshots=w_snapshots,
-        q_snapshots=np.einsum("sad,kd->ksa", all_rows, w_snapshots),
+        q_snapshots=action_values(all_rows, w_snapshots[:, None, None, :]),
     )
 
 

@@ -509,6 +509,35 @@ def test_greedy_policy_breaks_ties_towards_the_lowest_index():
     np.testing.assert_array_equal(greedy_policy(q), [0, 1, 0])
 
 
+def test_greedy_policy_treats_rounding_level_differences_as_ties():
+    # 0.1 + 0.2 rounds to 0.30000000000000004: equal to 0.3 in exact arithmetic, so a tie
+    assert greedy_policy([[0.3, 0.1 + 0.2]]).tolist() == [0]
+    assert greedy_policy([[0.3, 0.1 + 0.2]], rtol=0).tolist() == [1]
+    # the tolerance scales with the values: 1e-7 apart at 1e6 is rounding, 1e-9 apart at 1 is not
+    assert greedy_policy([[1e6, 1e6 + 1e-7, 0.0]]).tolist() == [0]
+    assert greedy_policy([[1.0, 1.0 + 1e-9, 0.0]]).tolist() == [1]
+    # an infinite entry does not make every action a tie
+    assert greedy_policy([[0.1, -np.inf, 0.2], [-np.inf, 5.0, 5.0 + 1e-3]]).tolist() == [2, 2]
+
+
+def test_greedy_policy_is_the_same_for_a_product_in_any_summation_order():
+    # Two actions with identical transition rows and rewards: their values are equal in exact
+    # arithmetic, but the dot products are summed in different orders here (as two CPUs would).
+    rng = np.random.default_rng(0)
+    p = rng.dirichlet(np.ones(50))
+    v = rng.normal(size=50)
+    forward, backward = float(np.sum(p * v)), float(np.sum((p * v)[::-1]))
+    assert forward < backward  # the two orders round differently
+    q = np.array([[forward, backward, forward - 1.0], [backward, forward, forward - 1.0]])
+    assert greedy_policy(q).tolist() == [0, 0]
+
+
+@pytest.mark.parametrize("rtol", [-1e-12, 1.0, "tiny", None])
+def test_greedy_policy_rejects_a_bad_tolerance(rtol):
+    with pytest.raises(ValueError, match="rtol must be a number in"):
+        greedy_policy([[1.0, 2.0]], rtol=rtol)
+
+
 def test_optimal_actions_tolerance():
     q = np.array([[1.0, 1.0 - 1e-9, 0.5]])
     assert optimal_actions(q).tolist() == [[True, True, False]]
