@@ -1,15 +1,21 @@
 # rlcourse: two commands do everything on a fresh machine with Python >= 3.11 and make.
 #
-#   make book    build the HTML book (notebooks executed) into _build/html
-#   make test    package tests + doctests, nbval on every notebook, a strict
-#                book build, and a headless-browser check of offline rendering
+#   make book    build the HTML book from the notebooks' stored outputs into _build/html
+#   make test    package tests + doctests, nbval on every notebook (the one execution
+#                of each), a strict book build of the stored outputs, and a
+#                headless-browser check of offline rendering
 #
-# Both create the virtual environment .venv on first use and reuse it after.
+# Both create the virtual environment .venv on first use and reuse it after
+# (`make book` installs only what the book needs; `make test` adds the rest).
 
 PYTHON   ?= python3
 VENV     ?= .venv
 BIN      := $(VENV)/bin
 STAMP    := $(VENV)/.rlcourse-installed
+BOOK_STAMP := $(VENV)/.rlcourse-book
+# No byte-compilation at install: it is a third of the install time, and Python
+# writes the .pyc files of what is really imported on first use.
+PIP      := $(BIN)/python -m pip install --quiet --no-compile -c tools/constraints.txt
 BUILD    := _build
 CI_BUILD := $(BUILD)/ci
 JOBS     ?= 2
@@ -17,6 +23,8 @@ NBVAL    := $(BIN)/pytest -p rlcourse._jupyter --nbval --nbval-current-env \
             --nbval-cell-timeout=600 --nbval-sanitize-with tests/nbval_sanitize.cfg \
             -n $(JOBS) --dist loadfile -q
 NOTEBOOK_DIRS := book exercises
+CHROMIUM := $(shell command -v chromium || command -v chromium-browser)
+INSTALL_CHROMIUM := on Debian or Ubuntu: sudo apt-get install chromium
 
 # One BLAS thread per process: on 2 shared cores, threaded BLAS made small
 # matrix products many times slower, and the stored notebook outputs are
@@ -25,47 +33,82 @@ export OPENBLAS_NUM_THREADS := 1
 export OMP_NUM_THREADS := 1
 export MKL_NUM_THREADS := 1
 
-.PHONY: help book test unit nbval book-strict browser execute assign bench clean distclean
+.PHONY: help book book-execute test unit nbval portable portable-blas book-strict browser execute assign bench clean distclean
 
 help:
-	@echo "make book   - build the HTML book into $(BUILD)/html (first run sets up $(VENV))"
+	@echo "make book   - build the HTML book from the stored outputs into $(BUILD)/html (first run sets up $(VENV))"
+	@echo "make book-execute - build the book executing every notebook on this machine"
 	@echo "make test   - everything that must pass (CI runs this)"
-	@echo "make unit   - package tests and doctests only"
+	@echo "make unit   - package tests and doctests only (on $(JOBS) cores)"
 	@echo "make nbval  - re-execute every notebook (book/, exercises/) and compare with its stored outputs"
+	@echo "make portable - nbval again with numpy's SIMD paths off: do the outputs survive another CPU?"
+	@echo "make portable-blas - the same with OpenBLAS on other kernels too (a check by hand, not in CI)"
 	@echo "make execute [NB=book/x.ipynb] - re-execute notebooks in place (refresh stored outputs)"
 	@echo "make assign - regenerate the student homework in exercises/ from exercises/source/"
 	@echo "make bench  - benchmarks, printed as tables against their baselines"
 	@echo "make clean  - remove build output (keeps $(VENV))"
 
-$(STAMP): pyproject.toml tools/constraints.txt
+$(BIN)/python:
 	@$(PYTHON) -c 'import sys; sys.exit(0 if sys.version_info >= (3, 11) else "rlcourse needs Python >= 3.11; found " + sys.version.split()[0] + " (set PYTHON=python3.11)")'
-	@test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
-	$(BIN)/python -m pip install --quiet -c tools/constraints.txt -e ".[book,test,grade]"
+	$(PYTHON) -m venv $(VENV)
+
+$(BOOK_STAMP): pyproject.toml tools/constraints.txt | $(BIN)/python
+	$(PIP) -e ".[book]"
 	@touch $@
 
-book: $(STAMP)
+$(STAMP): pyproject.toml tools/constraints.txt | $(BIN)/python
+	$(PIP) -e ".[book,test,grade]"
+	@touch $(BOOK_STAMP) $@
+
+book: $(BOOK_STAMP)
 	$(BIN)/jupyter-book build . --path-output .
 	@echo
 	@echo "The book: $(abspath $(BUILD)/html/index.html)"
 
+# Every notebook executed on this machine (minutes), instead of its stored outputs.
+book-execute: $(BOOK_STAMP)
+	RLCOURSE_BOOK_EXECUTE=force $(BIN)/jupyter-book build . --all --path-output .
+	@echo
+	@echo "The book, computed here: $(abspath $(BUILD)/html/index.html)"
+
 test: unit nbval book-strict browser
+ifeq ($(CHROMIUM),)
+	@echo "make test: all checks passed, but the browser check was SKIPPED: Chromium is not installed ($(INSTALL_CHROMIUM), then make browser)"
+else
 	@echo "make test: all checks passed"
+endif
 
 unit: $(STAMP)
-	$(BIN)/pytest -q -m "not browser" --doctest-modules rlcourse tests
+	$(BIN)/pytest -q -m "not browser" --doctest-modules -n $(JOBS) rlcourse tests
 
 nbval: $(STAMP)
 	$(NBVAL) $(NOTEBOOK_DIRS)
 
-# A clean output folder each time: every notebook is executed, every page is
-# re-read (a build without --all does not report warnings of unchanged files),
-# and any warning fails the build.
+# The same validation with every SIMD target of numpy switched off: a stored
+# output that shows last bits fails here (tools/portable.py). CI runs it after `make test`.
+portable: $(STAMP)
+	$(BIN)/python tools/portable.py -- $(NBVAL) $(NOTEBOOK_DIRS)
+
+# By hand, now and then: OpenBLAS on its generic x86-64 kernels (no FMA) as well.
+portable-blas: $(STAMP)
+	$(BIN)/python tools/portable.py --openblas-core Prescott -- $(NBVAL) $(NOTEBOOK_DIRS)
+
+# A clean output folder each time: every page is re-read (a build without --all
+# does not report warnings of unchanged files), and any warning fails the build.
+# It renders the stored outputs: nbval (above) has just proved them.
 book-strict: $(STAMP)
 	rm -rf $(CI_BUILD)
 	$(BIN)/jupyter-book build . --all -W --keep-going --path-output $(CI_BUILD)
 
+# One Chromium for all pages. Without Chromium the check is skipped (and `make test`
+# says so in its last line), except in CI (CI=true), where it must run.
 browser: $(STAMP)
-	RLCOURSE_BOOK_HTML=$(CI_BUILD)/_build/html $(BIN)/pytest -q -m browser tests/test_book_offline.py
+ifeq ($(CHROMIUM),)
+	@if [ "$$CI" = "true" ]; then echo "make browser: Chromium is not installed, and CI must run the browser check ($(INSTALL_CHROMIUM))"; exit 1; fi
+	@echo "make browser: skipped: Chromium is not installed ($(INSTALL_CHROMIUM))"
+else
+	RLCOURSE_BOOK_HTML=$(CI_BUILD)/_build/html $(BIN)/pytest -q -p no:xdist -m browser tests/test_book_offline.py
+endif
 
 NB ?= $(wildcard book/*.ipynb)
 execute: $(STAMP)

@@ -17,10 +17,12 @@ exclude_patterns:
   - README.md
 
 execute:
-  # `cache` executes each notebook once and reuses the result while the
-  # notebook is unchanged, so a second `make book` is fast. `make test`
-  # builds into a fresh folder, so it always executes every notebook.
-  execute_notebooks: cache
+  # The book renders the stored outputs of the notebooks: `make test` proves
+  # with nbval that they are what the code produces, so a reader's `make book`
+  # needs no execution. `make book-execute` executes every notebook instead
+  # (RLCOURSE_BOOK_EXECUTE=force, read by tools/book_ext.py); authors refresh
+  # the stored outputs with `make execute`.
+  execute_notebooks: "off"
   timeout: 300
   allow_errors: false
   stderr_output: remove-warn

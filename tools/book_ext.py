@@ -7,13 +7,18 @@ starts, so that ``jupyter-book build .`` works on its own, and fails the build
 with a clear message when they cannot be had, rather than producing pages
 whose math silently stays raw.
 
-2. Execution. myst-nb executes notebooks with nbclient in this process; the
-fix in :mod:`rlcourse._jupyter` keeps notebooks with Output widgets from
-stalling for a whole cell timeout.
+2. Execution. The book renders the notebooks' stored outputs
+(``execute_notebooks: "off"`` in ``_config.yml``): CI proves with nbval that
+they are what the code produces, so a reader's build needs no kernel.
+``RLCOURSE_BOOK_EXECUTE=force`` (``make book-execute``) or ``=cache``
+executes them instead, with myst-nb and nbclient in this process; the fix in
+:mod:`rlcourse._jupyter` keeps notebooks with Output widgets from stalling
+for a whole cell timeout.
 """
 
 from __future__ import annotations
 
+import os
 import sys
 from pathlib import Path
 
@@ -37,10 +42,24 @@ def _ensure_assets(app: Sphinx, config: object = None) -> None:
         raise RuntimeError(f"offline assets missing after fetch: {missing}")
 
 
+EXECUTION_MODES = ("off", "force", "cache", "auto", "inline")
+
+
+def _execution_mode(app: Sphinx, config: object = None) -> None:
+    """``RLCOURSE_BOOK_EXECUTE`` overrides ``execute_notebooks`` of ``_config.yml`` for one build."""
+    mode = os.environ.get("RLCOURSE_BOOK_EXECUTE", "").strip()
+    if not mode:
+        return
+    if mode not in EXECUTION_MODES:
+        raise RuntimeError(f"RLCOURSE_BOOK_EXECUTE must be one of {', '.join(EXECUTION_MODES)}; got {mode!r}")
+    app.config.nb_execution_mode = mode
+
+
 def setup(app: Sphinx) -> dict:
     from rlcourse._jupyter import install_nbclient_stall_fix
 
     install_nbclient_stall_fix()
     # Before Sphinx validates html_static_path (a config-inited handler at priority 800).
     app.connect("config-inited", _ensure_assets, priority=100)
+    app.connect("config-inited", _execution_mode, priority=100)
     return {"parallel_read_safe": True, "parallel_write_safe": True}

@@ -1,0 +1,119 @@
+"""The compiled Bellman optimality sweep (numba); imported by :mod:`rlcourse._kernels` on first use only.
+
+:func:`sweep` takes a CSR matrix of shape ``(S * A, S)`` (row ``s * A +
+a``; index arrays as unsigned integers, so that no index is wrapped), the
+constants ``b`` of size ``S * A`` (row order), ``v`` and ``out`` of size
+``S`` and the number of actions.  It writes ``out[s] = max_a (b[s A + a] +
+sum_k data[k] v[indices[k]])`` over the state's rows, the first action
+attaining the max into ``policy`` (of size ``S``, or None: numba compiles
+the two cases separately, and the sweep without the argmax is 8 % faster),
+and returns ``max_s |out[s] - v[s]|``.  A NaN among a state's row values
+makes its value NaN and the returned change NaN (checked once per state,
+through the sum of its row values, which is NaN then; also if the values
+overflow to both infinities, which finite values cannot).
+
+Each row's sum starts from ``b`` and adds the products in the row's order,
+one rounding each, as scipy's ``csr_matvec`` does: no ``fastmath``, so no
+reassociation and no fused multiply-add, and the values are the same bits
+as :mod:`rlcourse.dp`'s scipy sweep.  Choices measured at 10^6 states
+(1000 x 1000 grid world, ms per sweep, best of 12 in one process, against
+the previous choice in the same process):
+
+* the max over actions as a select, not a branch on the best action, which
+  mispredicts on rough values (19 against 29);
+* rows of three entries as straight-line code (3 successors per row is the
+  common case); NaN checked per state, not per row (17.5 against 18.8);
+* software prefetch (:func:`prefetch`, LLVM's ``llvm.prefetch``) of every
+  array the sweep streams through, a few KiB ahead: 11 to 12 against 16
+  to 17.  The hardware prefetchers stop at every 4 KiB page, and the sweep
+  streams through seven arrays at once.
+
+The row code is written out in place: a helper with numba's
+``inline="always"`` made the loop eight times slower.
+"""
+
+from __future__ import annotations
+
+import numba
+import numpy as np
+from llvmlite import ir
+from numba import types
+from numba.core import cgutils
+from numba.extending import intrinsic
+
+ONE = np.uint64(1)
+TWO = np.uint64(2)
+
+#: How far ahead the sweep prefetches, in elements of each array: 4 KiB of ``data``, 2 KiB of
+#: ``indices`` and of ``b``, 1 KiB of ``indptr``, ``v`` and ``out``.  Measured from 256 to 1024
+#: elements for ``data``: within 2 % of each other.
+AHEAD_ENTRIES = np.uint64(512)
+AHEAD_ROWS = np.uint64(256)
+AHEAD_STATES = 128
+
+
+@intrinsic
+def prefetch(typingctx, array, index):
+    """Ask the CPU to bring ``array[index]`` into its caches (a hint: never faults, even past the end)."""
+    sig = types.void(array, index)
+
+    def codegen(context, builder, signature, args):
+        array_type = signature.args[0]
+        ary = context.make_array(array_type)(context, builder, args[0])
+        # The address only: nothing is read, so an index past the end is harmless.
+        ptr = builder.gep(ary.data, [args[1]])
+        i8p, i32 = ir.IntType(8).as_pointer(), ir.IntType(32)
+        fn = cgutils.get_or_insert_function(
+            builder.module, ir.FunctionType(ir.VoidType(), [i8p, i32, i32, i32]), "llvm.prefetch.p0"
+        )
+        builder.call(fn, [builder.bitcast(ptr, i8p), i32(0), i32(3), i32(1)])  # read, keep, data
+        return context.get_dummy_value()
+
+    return sig, codegen
+
+
+@numba.njit(cache=True, nogil=True, boundscheck=False)
+def sweep(indptr, indices, data, b, v, out, n_actions, policy):  # pragma: no cover - compiled; tested through rlcourse.dp
+    change = 0.0
+    nan = False
+    k = np.uint64(indptr[0])
+    r = np.uint64(0)
+    for s in range(out.size):
+        prefetch(data, k + AHEAD_ENTRIES)
+        prefetch(data, k + AHEAD_ENTRIES + np.uint64(8))  # a state reads about 12 entries: 1.5 lines
+        prefetch(indices, k + AHEAD_ENTRIES)
+        prefetch(indptr, r + AHEAD_ROWS)
+        prefetch(b, r + AHEAD_ROWS)
+        prefetch(v, s + AHEAD_STATES)
+        prefetch(out, s + AHEAD_STATES)
+        best = -np.inf
+        best_a = 0
+        total = 0.0  # NaN if any of the state's row values is
+        for a in range(n_actions):
+            end = np.uint64(indptr[r + ONE])
+            acc = b[r]
+            n = end - k
+            if n == 3:
+                acc += data[k] * v[np.uint64(indices[k])]
+                acc += data[k + ONE] * v[np.uint64(indices[k + ONE])]
+                acc += data[k + TWO] * v[np.uint64(indices[k + TWO])]
+            else:
+                while k < end:
+                    acc += data[k] * v[np.uint64(indices[k])]
+                    k += ONE
+            k = end
+            r += ONE
+            better = acc > best
+            if policy is not None:  # resolved when compiled: one machine code each with and without
+                best_a = a if better else best_a
+            best = acc if better else best
+            total += acc
+        if total != total:
+            best = np.nan
+            nan = True
+        out[s] = best
+        if policy is not None:
+            policy[s] = best_a
+        d = abs(best - v[s])
+        change = d if d > change else change
+    return np.nan if nan else change

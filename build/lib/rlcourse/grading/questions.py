@@ -1,0 +1,571 @@
+"""The question bank: what a graded question is, its test cases, and how a case is judged.
+
+A question (``"hw2.value_iteration"``) is defined once, in the package, by
+
+* the **expected answer**, computed from the package's own reference
+  implementation (``rlcourse.dp.value_iteration`` and friends);
+* its **public test cases**, as data: each argument is a literal (a number,
+  a list) or a :class:`Make` naming a small factory and its keyword
+  arguments (``make("russell_norvig_4x3", gamma=0.9)``), so that the same
+  inputs can be rebuilt in the student's kernel and in the grader's process;
+* the **comparison**, which knows what a correct answer looks like in RL
+  (values up to the tolerance the solver guarantees, policies up to ties,
+  statistics over seeds for learners), see :mod:`rlcourse.grading.compare`;
+* its **known mistakes**: wrong implementations of the classic errors, each
+  with a targeted hint, shown when a wrong answer matches one of them;
+* the package functions a student must **not** call in their answer.
+
+Hidden cases are *not* here (students have the package): they are written in
+the source notebook's hidden-test regions and read by the grader from the
+source folder.
+
+The questions of an assignment live in a module named after the prefix of
+their ids: ``"hw2.value_iteration"`` is defined in :mod:`rlcourse.grading.hw2`,
+which :func:`get_question` imports on first use.  Adding a homework set is
+adding such a module (and its notebook); nothing else needs to change.
+"""
+
+from __future__ import annotations
+
+import importlib
+import json
+import math
+import time
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import Any, Literal
+
+import numpy as np
+
+from rlcourse.grading import _harness
+from rlcourse.grading.compare import Verdict, decode
+
+__all__ = [
+    "FACTORIES",
+    "Case",
+    "CaseResult",
+    "Make",
+    "Mistake",
+    "Question",
+    "build_args",
+    "evaluate_case",
+    "get_question",
+    "make",
+    "register",
+]
+
+
+# ----------------------------------------------------------------------
+# Inputs: literals and factories
+# ----------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Make:
+    """An input built by calling a named factory, e.g. ``Make("two_state", {"gamma": 0.5})``.
+
+    Only the name and JSON-able keyword arguments are stored, so the input
+    can be rebuilt identically in another process.  Write it with
+    :func:`make`.
+    """
+
+    factory: str
+    kwargs: Mapping[str, Any] = field(default_factory=dict)
+
+    def __repr__(self) -> str:
+        args = ", ".join(f"{k}={v!r}" for k, v in self.kwargs.items())
+        return f"make({self.factory!r}{', ' if args else ''}{args})"
+
+
+def make(factory: str, **kwargs: Any) -> Make:
+    """An input built by ``FACTORIES[factory](**kwargs)`` wherever the case runs.
+
+    Examples
+    --------
+    >>> spec = make("russell_norvig_4x3", gamma=0.9)
+    >>> spec
+    make('russell_norvig_4x3', gamma=0.9)
+    >>> build_args({"mdp": spec})["mdp"]
+    TabularMDP(n_states=11, n_actions=4, gamma=0.9, n_terminal=2)
+    """
+    if factory not in FACTORIES:
+        raise ValueError(f"unknown factory {factory!r}; known: {', '.join(sorted(FACTORIES))}")
+    _check_jsonable(kwargs, f"make({factory!r}, ...)")
+    return Make(factory, dict(kwargs))
+
+
+def _two_state(**kwargs: Any):
+    from rlcourse.examples import two_state
+
+    return two_state(**kwargs)
+
+
+def _russell_norvig_4x3(**kwargs: Any):
+    from rlcourse.examples import russell_norvig_4x3
+
+    return russell_norvig_4x3(**kwargs)
+
+
+def _random_mdp(**kwargs: Any):
+    from rlcourse.examples import random_mdp
+
+    return random_mdp(**kwargs)
+
+
+def _random_values(S: int, seed: int, scale: float = 1.0) -> np.ndarray:
+    """Standard normal values of ``S`` states, times ``scale``."""
+    return scale * np.random.default_rng(seed).standard_normal(S)
+
+
+def _random_policy(S: int, A: int, seed: int) -> np.ndarray:
+    """A deterministic policy drawn uniformly: one action index per state."""
+    return np.random.default_rng(seed).integers(A, size=S)
+
+
+#: Input factories by name.  An assignment module may add its own (HW3 adds
+#: environments and data sets); the functions import lazily so that
+#: building the bank stays cheap.
+FACTORIES: dict[str, Callable[..., Any]] = {
+    "two_state": _two_state,
+    "russell_norvig_4x3": _russell_norvig_4x3,
+    "random_mdp": _random_mdp,
+    "random_values": _random_values,
+    "random_policy": _random_policy,
+}
+
+
+def build_args(args: Mapping[str, Any]) -> dict[str, Any]:
+    """Build the call arguments of a case: factories are called, lists become arrays.
+
+    Examples
+    --------
+    >>> built = build_args({"v": [0.0, 10.0], "tol": 1e-6})
+    >>> built["v"].tolist(), built["tol"]
+    ([0.0, 10.0], 1e-06)
+    """
+    out: dict[str, Any] = {}
+    for name, spec in args.items():
+        if isinstance(spec, Make):
+            out[name] = FACTORIES[spec.factory](**spec.kwargs)
+        elif isinstance(spec, (list, tuple)):
+            out[name] = np.array(spec)
+        else:
+            out[name] = spec
+    return out
+
+
+def _check_jsonable(value: Any, where: str) -> None:
+    try:
+        json.dumps(value, allow_nan=False)
+    except (TypeError, ValueError) as err:
+        raise ValueError(f"{where}: arguments must be plain numbers, strings and lists ({err})") from None
+
+
+# ----------------------------------------------------------------------
+# Cases, mistakes, questions
+# ----------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Case:
+    """One test case of a question.
+
+    Parameters
+    ----------
+    name : str
+        What the case is, as the student sees it ("4x3 world, gamma = 0.9").
+    args : mapping
+        Keyword arguments of the student's function: literals or :class:`Make`.
+        Empty for questions whose answer is a value.
+    points : float
+        Points for passing the case (all or nothing).
+    hidden : bool
+        Hidden cases come from the source notebook only.
+    options : mapping
+        Passed to the question's comparison (for example ``{"atol": 1e-6}``
+        where the solver's guarantee does not give a tolerance).
+    seeds : tuple of int, optional
+        For stochastic answers: the function is called once per seed, with
+        the seed as its ``Question.seed_arg`` argument, and the comparison
+        receives the list of answers.
+    """
+
+    name: str
+    args: Mapping[str, Any] = field(default_factory=dict)
+    points: float = 1.0
+    hidden: bool = False
+    options: Mapping[str, Any] = field(default_factory=dict)
+    seeds: tuple[int, ...] | None = None
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.name, str) or not self.name:
+            raise ValueError(f"a case needs a non-empty name; got {self.name!r}")
+        if not isinstance(self.points, (int, float)) or isinstance(self.points, bool) or self.points < 0:
+            raise ValueError(f"case {self.name!r}: points must be a number >= 0; got {self.points!r}")
+        for key, spec in self.args.items():
+            if not isinstance(spec, Make):
+                _check_jsonable(spec, f"case {self.name!r}, argument {key!r}")
+        _check_jsonable(dict(self.options), f"case {self.name!r}, options")
+        if self.seeds is not None:
+            object.__setattr__(self, "seeds", tuple(int(s) for s in self.seeds))
+            if not self.seeds:
+                raise ValueError(f"case {self.name!r}: seeds must not be empty")
+
+    def to_json(self) -> dict[str, Any]:
+        """A JSON-able description that :meth:`from_json` turns back into the case."""
+        args = {
+            k: {"__make__": v.factory, "kwargs": dict(v.kwargs)} if isinstance(v, Make) else v
+            for k, v in self.args.items()
+        }
+        return {
+            "name": self.name,
+            "args": args,
+            "points": self.points,
+            "hidden": self.hidden,
+            "options": dict(self.options),
+            "seeds": list(self.seeds) if self.seeds is not None else None,
+        }
+
+    @classmethod
+    def from_json(cls, data: Mapping[str, Any]) -> Case:
+        args = {
+            k: Make(v["__make__"], dict(v["kwargs"])) if isinstance(v, Mapping) and "__make__" in v else v
+            for k, v in data["args"].items()
+        }
+        seeds = data.get("seeds")
+        return cls(
+            name=data["name"],
+            args=args,
+            points=data["points"],
+            hidden=bool(data.get("hidden", False)),
+            options=dict(data.get("options", {})),
+            seeds=tuple(seeds) if seeds is not None else None,
+        )
+
+
+@dataclass(frozen=True)
+class Mistake:
+    """A classic wrong answer and the hint to show when a student's answer matches it.
+
+    ``expected`` has the signature of :attr:`Question.expected` and returns
+    what the mistaken implementation would return (in the same form), or
+    None where the mistake does not apply (say, the discount ignored on a
+    problem where the undiscounted values are infinite).
+    """
+
+    name: str
+    hint: str
+    expected: Callable[..., Any]
+
+
+@dataclass(frozen=True)
+class Question:
+    """A graded question of the bank.
+
+    Parameters
+    ----------
+    id : str
+        ``"<assignment>.<name>"``, stable; the cells of the notebooks use it.
+    title : str
+        Short human title.
+    function : str
+        Name of the student's function (or variable, for ``kind="value"``)
+        as the check cell passes it.
+    returns : tuple of str
+        Names of the returned items, e.g. ``("v", "policy")``; a function
+        returning several items must return a tuple of that length.
+    expected : callable
+        ``expected(**args)`` -> the expected answer, computed from the
+        package's reference implementation, in whatever form ``compare``
+        wants (often a dict of arrays).
+    compare : callable
+        ``compare(args, expected, got, options) -> Verdict``; ``got`` is the
+        decoded answer (an item, or a tuple of items, or for seeded cases a
+        list of those).
+    cases : tuple of Case
+        The public cases.
+    reference : tuple of str
+        Dotted names of the package functions that compute the expected
+        answer.  They are also forbidden in the student's answer.
+    forbidden : tuple of str
+        Further dotted names the student's answer must not call (a function
+        that solves the same problem another way).
+    mistakes : tuple of Mistake
+    kind : {"function", "value"}
+        ``"value"``: the answer is the object itself (a multiple-choice
+        letter, a number); ``None`` counts as not attempted.
+    seed_arg : str
+        Argument that receives the seed in cases with ``seeds``.
+    seed_type : {"int", "generator"}
+        What that argument receives: the seed itself, or
+        ``numpy.random.default_rng(seed)`` (for a function that draws from
+        a generator it is given, such as an epsilon-greedy choice).
+    """
+
+    id: str
+    title: str
+    function: str
+    returns: tuple[str, ...]
+    expected: Callable[..., Any]
+    compare: Callable[[Mapping[str, Any], Any, Any, Mapping[str, Any]], Verdict]
+    cases: tuple[Case, ...]
+    reference: tuple[str, ...] = ()
+    forbidden: tuple[str, ...] = ()
+    mistakes: tuple[Mistake, ...] = ()
+    kind: Literal["function", "value"] = "function"
+    seed_arg: str = "rng"
+    seed_type: Literal["int", "generator"] = "int"
+
+    def __post_init__(self) -> None:
+        if self.seed_type not in ("int", "generator"):
+            raise ValueError(f"{self.id}: seed_type must be 'int' or 'generator'; got {self.seed_type!r}")
+        if "." not in self.id:
+            raise ValueError(f"question id {self.id!r} must look like '<assignment>.<name>'")
+        if any(case.hidden for case in self.cases):
+            raise ValueError(f"{self.id}: the package holds public cases only; hidden ones belong in the source notebook")
+        names = [case.name for case in self.cases]
+        if len(set(names)) != len(names):
+            raise ValueError(f"{self.id}: case names must be unique; got {names}")
+
+    @property
+    def public_points(self) -> float:
+        return float(sum(case.points for case in self.cases))
+
+    @property
+    def all_forbidden(self) -> tuple[str, ...]:
+        return tuple(dict.fromkeys(self.reference + self.forbidden))
+
+    def harness_spec(self, cases: Sequence[Case]) -> dict[str, Any]:
+        """What the harness needs to call the student's function on ``cases`` (JSON-able)."""
+        return {
+            "question": self.id,
+            "function": self.function,
+            "kind": self.kind,
+            "arity": len(self.returns),
+            "seed_arg": self.seed_arg,
+            "seed_type": self.seed_type,
+            "forbidden": list(self.all_forbidden),
+            "cases": [case.to_json() for case in cases],
+        }
+
+
+_BANK: dict[str, Question] = {}
+
+
+def register(*questions: Question) -> None:
+    """Add questions to the bank (called by the assignment modules)."""
+    for question in questions:
+        if question.id in _BANK and _BANK[question.id] is not question:
+            raise ValueError(f"question {question.id!r} is defined twice")
+        _BANK[question.id] = question
+
+
+def get_question(question_id: str) -> Question:
+    """The question with this id, importing its assignment module on first use.
+
+    Examples
+    --------
+    >>> q = get_question("hw2.value_iteration")
+    >>> q.function, q.returns
+    ('value_iteration', ('v', 'policy'))
+    >>> get_question("hw2.nope")
+    Traceback (most recent call last):
+    ...
+    KeyError: "no question 'hw2.nope' in rlcourse.grading.hw2; known: ..."
+    """
+    if not isinstance(question_id, str) or "." not in question_id:
+        raise KeyError(f"question ids look like 'hw2.value_iteration'; got {question_id!r}")
+    if question_id not in _BANK:
+        prefix = question_id.split(".", 1)[0]
+        module = f"rlcourse.grading.{prefix}"
+        try:
+            importlib.import_module(module)
+        except ModuleNotFoundError as err:
+            if err.name != module:
+                raise
+            raise KeyError(f"no question {question_id!r}: there is no assignment module {module}") from None
+        if question_id not in _BANK:
+            known = ", ".join(sorted(q for q in _BANK if q.startswith(prefix + ".")))
+            raise KeyError(f"no question {question_id!r} in {module}; known: {known}")
+    return _BANK[question_id]
+
+
+# ----------------------------------------------------------------------
+# Judging one case
+# ----------------------------------------------------------------------
+
+CaseStatus = Literal["passed", "failed", "not_attempted", "error", "reference", "missing", "did_not_run"]
+
+
+@dataclass(frozen=True)
+class CaseResult:
+    """The verdict on one case, as shown by ``check`` and written to the report."""
+
+    name: str
+    hidden: bool
+    points: float
+    max_points: float
+    status: CaseStatus
+    message: str = ""
+    hint: str = ""
+    seconds: float | None = None
+
+    @property
+    def passed(self) -> bool:
+        return self.status == "passed"
+
+    def to_json(self) -> dict[str, Any]:
+        return {
+            "name": self.name,
+            "visibility": "hidden" if self.hidden else "public",
+            "points": self.points,
+            "max_points": self.max_points,
+            "passed": self.passed,
+            "status": self.status,
+            "message": self.message,
+            "hint": self.hint,
+            "seconds": self.seconds,
+        }
+
+
+_EXPECTED_CACHE: dict[tuple[str, str], Any] = {}
+
+
+def expected_for(question: Question, case: Case, args: Mapping[str, Any]) -> Any:
+    """The expected answer of a case (cached per process: it depends only on the case)."""
+    key = (question.id, json.dumps(case.to_json(), sort_keys=True))
+    if key not in _EXPECTED_CACHE:
+        _EXPECTED_CACHE[key] = _quietly(question.expected, args)
+    return _EXPECTED_CACHE[key]
+
+
+def mistake_expected_for(question: Question, mistake: Mistake, case: Case, args: Mapping[str, Any]) -> Any:
+    """What a known mistake returns on a case (cached per process, like :func:`expected_for`).
+
+    A mistake that cannot be computed on the case (it raises) is cached as
+    not applying (None).  The cache matters for mistakes of stochastic
+    learners, whose answer is a set of runs of a mistaken learner.
+    """
+    key = (question.id, "mistake:" + mistake.name, json.dumps(case.to_json(), sort_keys=True))
+    if key not in _EXPECTED_CACHE:
+        try:
+            _EXPECTED_CACHE[key] = _quietly(mistake.expected, args)
+        except Exception:  # a mistake that cannot be computed on this case does not apply
+            _EXPECTED_CACHE[key] = None
+    return _EXPECTED_CACHE[key]
+
+
+def _quietly(fn: Callable[..., Any], args: Mapping[str, Any]) -> Any:
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        with np.errstate(all="ignore"):
+            return fn(**args)
+
+
+def evaluate_case(question: Question, case: Case, record: Mapping[str, Any] | None) -> CaseResult:
+    """Judge one case from the raw record the harness produced for it.
+
+    ``record`` is what :func:`rlcourse.grading._harness.call_case` returns
+    (status, the encoded answer, the error raised, calls of forbidden
+    functions), or None when the case never ran.  The expected answer is
+    computed here, in the calling process, from the case's arguments.
+    """
+
+    def result(status: CaseStatus, message: str = "", hint: str = "", points: float = 0.0) -> CaseResult:
+        seconds = record.get("seconds") if record else None
+        return CaseResult(case.name, case.hidden, points, float(case.points), status, message, hint, seconds)
+
+    if record is None:
+        return result("did_not_run", "this case did not run")
+    status = record["status"]
+    who = f"`{question.function}`"
+    if record.get("reference_calls"):
+        calls = record["reference_calls"]
+        used = ", ".join(calls[:2]) + (f" and {len(calls) - 2} more" if len(calls) > 2 else "")
+        return result("reference", f"{who} uses the package's reference implementation ({used}); write your own")
+    if status == "missing":
+        return result("missing", f"{who} is not defined: run the cell with your answer first")
+    if status == "not_attempted":
+        why = f"{who} is None" if question.kind == "value" else f"{who} raises NotImplementedError"
+        return result("not_attempted", f"not attempted yet: {why}")
+    if status == "error":
+        err = record["error"]
+        message = f"{who} raised {err['type']}: {err['message']}".rstrip(": ")
+        return result("error", message, _error_hint(err))
+    args = build_args(case.args)
+    expected = expected_for(question, case, args)
+    try:
+        got = decode(record["output"])
+    except ValueError as err:
+        return result("error", f"{who} returned something the grader cannot read: {err}")
+    verdict = _judge(question, args, expected, got, case.options)
+    if verdict.passed:
+        return result("passed", verdict.message, points=float(case.points))
+    hint = ""
+    for mistake in question.mistakes:
+        wrong = mistake_expected_for(question, mistake, case, args)
+        if wrong is None:
+            continue
+        if _judge(question, args, wrong, got, case.options).passed:
+            hint = mistake.hint
+            break
+    return result("failed", verdict.message, hint)
+
+
+def _judge(question: Question, args: Mapping[str, Any], expected: Any, got: Any, options: Mapping[str, Any]) -> Verdict:
+    try:
+        with np.errstate(all="ignore"):
+            return question.compare(args, expected, got, options)
+    except Exception as err:  # a comparison must never take the notebook down
+        return Verdict(False, f"the answer could not be compared ({type(err).__name__}: {err})")
+
+
+def _error_hint(err: Mapping[str, Any]) -> str:
+    kind = err.get("type", "")
+    if kind == "MemoryError":
+        return "your code ran out of memory: look for an array that grows with every iteration"
+    if kind == "KeyboardInterrupt":
+        return "your code was interrupted because it ran too long: is there a loop that never stops?"
+    if kind == "RecursionError":
+        return "a function calls itself without end"
+    return ""
+
+
+def run_public(question: Question, answer: Any) -> list[CaseResult]:
+    """Run the public cases against ``answer`` in this process (what ``check`` does)."""
+    return run_cases(question, answer, question.cases)
+
+
+def run_cases(question: Question, answer: Any, cases: Sequence[Case]) -> list[CaseResult]:
+    """Call ``answer`` on ``cases`` here and judge each, as the grader would."""
+    spec = question.harness_spec(cases)
+    watch = _harness.resolve_forbidden(spec["forbidden"])
+    static = _harness.inspect_answer(answer, watch, question.kind)
+    results = []
+    for case, case_spec in zip(cases, spec["cases"]):
+        start = time.perf_counter()
+        if static:
+            record = {"status": "ok", "reference_calls": static}
+        else:
+            record = _harness.call_case(answer, spec, case_spec, watch)
+        record["seconds"] = time.perf_counter() - start
+        results.append(evaluate_case(question, case, record))
+    return results
+
+
+def total(results: Sequence[CaseResult]) -> tuple[float, float]:
+    """Points scored and points possible."""
+    return float(sum(r.points for r in results)), float(sum(r.max_points for r in results))
+
+
+def format_points(x: float) -> str:
+    """``4`` for 4.0, ``2.5`` for 2.5.
+
+    Examples
+    --------
+    >>> format_points(4.0), format_points(2.5), format_points(1)
+    ('4', '2.5', '1')
+    """
+    return f"{x:g}" if math.isfinite(x) else str(x)
