@@ -25,6 +25,15 @@ every ``C`` steps), or :math:`Q` itself with ``target_update=None``.  The
 gradient step uses a mini-batch drawn uniformly from the replay memory, or
 just the newest transition with ``replay=False``.
 
+**The same run on every machine?**  Same seed, same run, bit for bit, on
+one machine.  Across machines the network's matrix products (BLAS) round
+differently, so the weights differ in their last bits
+(:mod:`rlcourse.nn`); an action choice flips only where two Q-values are
+within that rounding of each other.  Measured on the book's pendulum runs
+(20,000 steps, OpenBLAS's Haswell against its Prescott kernels): weights
+apart by about 1e-14, every episode return identical.  The DQN chapter
+prints ranges over seeds in whole numbers.
+
 Notation: the package maximises rewards with discount ``gamma``.  The cost
 lecture writes the same target as :math:`y_t = g(x_t, u_t) + \alpha \min_a
 \hat Q(x_{t+1}, a)` with cost :math:`g = -r` and :math:`\alpha` the discount.

@@ -39,6 +39,18 @@ mini-batch training                    :func:`fit`
 weights to and from ``.npz``           :func:`save`, :func:`load`
 =====================================  =====================================================
 
+**Which results are the same bits on every machine.**  The activations,
+losses and optimiser steps are elementwise and give the same bits
+everywhere (except ``tanh``, whose numpy SIMD loop differs between CPUs).
+The forward and backward passes are matrix products (``@``, BLAS), and
+BLAS rounds differently on each CPU (SIMD width, FMA, kernel family): the
+weights that :func:`fit` returns agree between machines only up to
+rounding.  Measured with OpenBLAS's Haswell and Prescott kernels (FMA and
+none): after the book's training runs the weights differ in their last
+bits and the losses agree to far more than the three significant digits
+the chapters print.  Print a network's results to the precision they
+deserve, not to the last digit.
+
 Everything is float64 and vectorised over the batch.  For the small
 networks of this course (64 units, batches of 32) the time per step is
 dominated by numpy's per-call overhead, not by arithmetic, so float32
