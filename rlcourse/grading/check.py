@@ -102,7 +102,16 @@ def check(question_id: str, answer: Any) -> None:
     scored, possible = total(results)
     passed = sum(r.passed for r in results)
     print(f"public tests passed: {passed}/{len(results)} cases ({_points(scored, possible)}). "
-          "Hidden tests run when your work is graded.")
+          + _closing(question.id))
+
+
+def _closing(question_id: str) -> str:
+    """The last sentence of a check: a homework question has hidden tests, a chapter's practice question none."""
+    from rlcourse.grading.chapters import is_chapter_question
+
+    if is_chapter_question(question_id):
+        return "A chapter exercise: these are all its tests."
+    return "Hidden tests run when your work is graded."
 
 
 def hidden_cases(question_id: str, answer: Any, cases: Sequence[Case]) -> None:
