@@ -11,7 +11,13 @@ exclude_patterns:
   - .pytest_cache
   - "**/.pytest_cache"
   - "**.ipynb_checkpoints"
-  - exercises
+  # The homework part renders the three student notebooks of exercises/ and
+  # nothing else there: the instructor's sources (solutions and hidden tests)
+  # are never read, copied or linked (tests/test_book_offline.py checks the HTML).
+  - exercises/source
+  - exercises/source/**
+  - exercises/README.md
+  - "exercises/*.new.ipynb"
   - tests
   - benchmarks
   - README.md
@@ -27,6 +33,13 @@ execute:
   allow_errors: false
   stderr_output: remove-warn
   exclude_patterns: []
+
+# The bibliography (sphinxcontrib-bibtex): cite with {cite}`key`; the keys are
+# in references.bib, the list is on book/references.md. A citation of a
+# missing key is a warning, so the strict build fails on it.
+bibtex_bibfiles:
+  - references.bib
+bibtex_reference_style: author_year
 
 parse:
   myst_enable_extensions:

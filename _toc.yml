@@ -1,4 +1,6 @@
 # Table of contents. Every page of the book is listed here (only_build_toc_files).
+# Chapter N of the book (and its exercises N.k, its questions ch<N>.*) is the
+# N-th notebook of book/ below, in this order.
 format: jb-book
 root: book/intro
 parts:
@@ -23,3 +25,14 @@ parts:
   - caption: Case study
     chapters:
       - file: book/walker_case_study
+  # The student notebooks, as they are (with their stored outputs); never exercises/source.
+  - caption: Homework
+    chapters:
+      - file: book/homework
+      - file: exercises/hw2_mdp
+      - file: exercises/hw3_rl
+      - file: exercises/walker_project
+  - caption: Reference
+    chapters:
+      - file: book/glossary
+      - file: book/references
