@@ -2,8 +2,8 @@
 
 * :func:`two_state` -- two states, two actions, an answer in closed form
   that depends on the discount.
-* :func:`russell_norvig_4x3` -- the 4x3 grid world of both lectures and of
-  Russell & Norvig, chapter 17.
+* :func:`russell_norvig_4x3` -- the 4x3 grid world of Russell & Norvig,
+  chapter 17, and of the Tseng lecture.
 * :func:`grid_world` -- noisy grid worlds of any size (a million cells in
   a few seconds), built directly in sparse form.
 * :func:`random_mdp` -- random instances for agreement tests.
@@ -85,7 +85,7 @@ def two_state(gamma: float = 0.9) -> TabularMDP:
 
 
 def russell_norvig_4x3(reward: float = -0.04, gamma: float = 1.0, noise: float = 0.2) -> TabularMDP:
-    """The 4x3 grid world of Russell & Norvig (figure 17.1) and the lectures.
+    """The 4x3 grid world of Russell & Norvig (figure 17.1) and the Tseng lecture.
 
     ::
 

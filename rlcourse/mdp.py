@@ -451,12 +451,17 @@ class TabularMDP:
         cls,
         P: Any,
         g: Any,
-        alpha: float,
+        alpha: float | None = None,
         terminal: Any = None,
         state_labels: Sequence[Hashable] | None = None,
         action_labels: Sequence[Hashable] | None = None,
+        *,
+        discount: float | None = None,
     ) -> TabularMDP:
         """An MDP given in the cost notation of the Righetti lecture.
+
+        The discount is given as ``discount=`` (the clearest name) or as
+        ``alpha``, the lecture's letter for it; exactly one of the two.
 
         The lecture minimises the discounted cost
         ``J(x) = min_u g(x, u) + alpha * E[J(x')]`` with discount ``alpha``
@@ -481,8 +486,11 @@ class TabularMDP:
             Transition probabilities ``P[x, u, x']``.
         g : array_like, shape (S, A)
             Expected cost ``g(x, u)``.
-        alpha : float
-            Discount factor in ``[0, 1]`` (the lecture's ``alpha``).
+        alpha : float, optional
+            Discount factor in ``[0, 1]`` under the lecture's letter ``alpha``
+            (not a step size: in the cost notation the step size is ``gamma``).
+        discount : float, optional
+            The same discount factor, by name; give ``alpha`` or ``discount``.
         terminal, state_labels, action_labels
             As for :class:`TabularMDP`; a terminal state costs
             ``min_u g(x, u)``.
@@ -496,9 +504,16 @@ class TabularMDP:
         >>> J = -value_iteration(mdp).v   # J = 1 + 0.5 * J, so J = 2
         >>> print(round(J[0], 6))
         2.0
+        >>> TabularMDP.from_costs(P=[[[1.0], [1.0]]], g=[[1.0, 3.0]], discount=0.5).gamma
+        0.5
         """
+        if alpha is None and discount is None:
+            raise TypeError("from_costs needs the discount: discount=... (or alpha=..., the cost lecture's letter)")
+        if alpha is not None and discount is not None and alpha != discount:
+            raise ValueError(f"from_costs got two discounts, alpha={alpha!r} and discount={discount!r}: "
+                             "they are the same quantity (the cost lecture calls the discount alpha); give one")
         g = _as_float_array(g, "g")
-        return cls(P, -g, alpha, terminal, state_labels, action_labels)
+        return cls(P, -g, discount if alpha is None else alpha, terminal, state_labels, action_labels)
 
     @classmethod
     def from_gymnasium(cls, env: Any, gamma: float) -> TabularMDP:

@@ -152,6 +152,28 @@ def test_costs_with_terminal_state():
     np.testing.assert_allclose(J, [1.0 + 2.0, 2.0])  # terminal costs min_u g = 2
 
 
+def test_costs_take_the_discount_by_name():
+    """discount= and the lecture's alpha= are the same argument; the MDP is the same either way."""
+    rng = np.random.default_rng(3)
+    base = random_mdp(4, 2, rng)
+    g = rng.uniform(0.0, 1.0, size=(4, 2))
+    by_name = TabularMDP.from_costs(base.P, g, discount=0.8)
+    by_letter = TabularMDP.from_costs(base.P, g, alpha=0.8)
+    assert by_name.gamma == by_letter.gamma == 0.8
+    np.testing.assert_array_equal(by_name.R, by_letter.R)
+    np.testing.assert_allclose(value_iteration(by_name, tol=1e-12).v, value_iteration(by_letter, tol=1e-12).v,
+                               rtol=0, atol=0)
+    assert TabularMDP.from_costs(base.P, g, alpha=0.8, discount=0.8).gamma == 0.8  # the same value twice is fine
+
+
+def test_costs_need_exactly_one_discount():
+    P, g = np.ones((1, 1, 1)), np.ones((1, 1))
+    with pytest.raises(TypeError, match=r"needs the discount: discount="):
+        TabularMDP.from_costs(P, g)
+    with pytest.raises(ValueError, match=r"two discounts, alpha=0.9 and discount=0.5"):
+        TabularMDP.from_costs(P, g, alpha=0.9, discount=0.5)
+
+
 # ----------------------------------------------------------------------
 # One test per validation error; each message names the culprit
 # ----------------------------------------------------------------------

@@ -16,14 +16,15 @@ __all__ = ["GridWorld"]
 
 
 class GridWorld(gym.Env):
-    """A grid world with noisy moves; by default the 4x3 world of the lectures.
+    """A grid world with noisy moves; by default the 4x3 world of Russell & Norvig and the Tseng lecture.
 
     ## Description
 
     The agent walks on a rectangular grid of cells labelled ``(column,
     row)``, counted from 1 at the bottom left.  Some cells are blocked,
     some are terminal exits with a reward.  The default layout is the 4x3
-    world of Russell & Norvig (figure 17.1) and of both lectures::
+    world of Russell & Norvig (figure 17.1), which the Tseng lecture uses
+    for all its examples (the Righetti lecture does not use it)::
 
         row 3   .    .    .   +1
         row 2   .   ###   .   -1
@@ -64,7 +65,7 @@ class GridWorld(gym.Env):
     non-terminal cell pays the living reward ``reward`` (default -0.04),
     wherever it leads.  A step taken from a terminal cell pays that
     cell's reward (+1 or -1 by default) and ends the episode.  An episode
-    therefore reads exactly like the lectures' trials,
+    therefore reads exactly like the Tseng lecture's trials,
     ``(1,1) -.04 -> (1,2) -.04 -> ... -> (3,3) -.04 -> (4,3) +1``,
     and its undiscounted return is the utility being estimated.
 
