@@ -61,9 +61,6 @@ PSEUDOCODE = {
 #: from this set in the commit that gives it its apparatus.
 PENDING = {
     "sarsa_vs_q_learning",
-    "linear_regression",
-    "feature_q_learning",
-    "pendulum_swing_up",
     "neural_networks",
     "dqn",
     "walker_case_study",
