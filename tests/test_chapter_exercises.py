@@ -61,9 +61,6 @@ PSEUDOCODE = {
 #: from this set in the commit that gives it its apparatus.
 PENDING = {
     "sarsa_vs_q_learning",
-    "neural_networks",
-    "dqn",
-    "walker_case_study",
 }
 
 EXERCISE = re.compile(r"^### Exercise (\d+)\.(\d+): \S", re.M)
