@@ -13,6 +13,7 @@ VENV     ?= .venv
 BIN      := $(VENV)/bin
 STAMP    := $(VENV)/.rlcourse-installed
 BOOK_STAMP := $(VENV)/.rlcourse-book
+LAB_STAMP := $(VENV)/.rlcourse-lab
 # No byte-compilation at install: it is a third of the install time, and Python
 # writes the .pyc files of what is really imported on first use.
 PIP      := $(BIN)/python -m pip install --quiet --no-compile -c tools/constraints.txt
@@ -33,11 +34,12 @@ export OPENBLAS_NUM_THREADS := 1
 export OMP_NUM_THREADS := 1
 export MKL_NUM_THREADS := 1
 
-.PHONY: help book book-execute test unit nbval portable portable-blas book-strict browser execute assign bench clean distclean
+.PHONY: help book book-execute lab test unit nbval portable portable-blas book-strict browser execute assign bench clean distclean
 
 help:
 	@echo "make book   - build the HTML book from the stored outputs into $(BUILD)/html (first run sets up $(VENV))"
 	@echo "make book-execute - build the book executing every notebook on this machine"
+	@echo "make lab    - JupyterLab on exercises/ with the package's kernel, for the homework (installs rlcourse[student])"
 	@echo "make test   - everything that must pass (CI runs this)"
 	@echo "make unit   - package tests and doctests only (on $(JOBS) cores)"
 	@echo "make nbval  - re-execute every notebook (book/, exercises/) and compare with its stored outputs"
@@ -57,13 +59,24 @@ $(BOOK_STAMP): pyproject.toml tools/constraints.txt | $(BIN)/python
 	@touch $@
 
 $(STAMP): pyproject.toml tools/constraints.txt | $(BIN)/python
-	$(PIP) -e ".[book,test,grade]"
-	@touch $(BOOK_STAMP) $@
+	$(PIP) -e ".[book,test,grade,student]"
+	@touch $(BOOK_STAMP) $(LAB_STAMP) $@
+
+$(LAB_STAMP): pyproject.toml tools/constraints.txt | $(BIN)/python
+	$(PIP) -e ".[student]"
+	@touch $@
 
 book: $(BOOK_STAMP)
 	$(BIN)/jupyter-book build . --path-output .
 	@echo
 	@echo "The book: $(abspath $(BUILD)/html/index.html)"
+
+# The student's way in: JupyterLab (and its widget extension) in .venv, opened on
+# exercises/; its default kernel, python3, is this environment's Python, where
+# rlcourse is installed. Jupyter refuses to run as root unless told (CI, containers).
+LAB_ARGS ?= --notebook-dir=exercises $(if $(filter 0,$(shell id -u)),--allow-root)
+lab: $(LAB_STAMP)
+	$(BIN)/jupyter lab $(LAB_ARGS)
 
 # Every notebook executed on this machine (minutes), instead of its stored outputs.
 book-execute: $(BOOK_STAMP)

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import functools
 import http.server
+import json
 import os
 import re
 import shutil
@@ -68,8 +69,14 @@ if CHROMIUM is None:
 
 
 def chapter_pages() -> list[Path]:
-    """Every page built from book/ (the chapters and the introduction)."""
-    return sorted((HTML / "book").rglob("*.html"))
+    """Every page built from book/ and exercises/ (the introduction, the chapters and the homework)."""
+    return sorted([*(HTML / "book").rglob("*.html"), *(HTML / "exercises").rglob("*.html")])
+
+
+#: What only the instructor's sources contain (exercises/source/: solutions and hidden tests).
+SOURCE_ONLY = ("BEGIN SOLUTION", "END SOLUTION", "BEGIN HIDDEN TESTS", "END HIDDEN TESTS", "hidden_cases(",
+               "exercises/source")
+HOMEWORK = ("hw2_mdp", "hw3_rl", "walker_project")
 
 
 def test_book_was_built() -> None:
@@ -137,6 +144,28 @@ def page_id(page: Path) -> str:
     return page.relative_to(HTML).with_suffix("").as_posix().replace("/", "__")
 
 
+def test_no_instructor_material_in_the_book() -> None:
+    """Nothing of exercises/source/ is built, copied or linked: no marker of its solutions or hidden tests."""
+    leaks = []
+    for path in HTML.rglob("*"):
+        relative = path.relative_to(HTML).as_posix()
+        if "exercises/source" in relative or "/source/" in relative and "exercises" in relative:
+            leaks.append(f"{relative}: a file of the sources")
+        if not path.is_file() or path.suffix not in (".html", ".js", ".ipynb", ".txt", ".json", ".md", ".py"):
+            continue
+        text = path.read_text(encoding="utf-8", errors="replace")
+        leaks += [f"{relative}: {marker!r}" for marker in SOURCE_ONLY if marker in text]
+    assert not leaks, "instructor material in the built book:\n" + "\n".join(leaks[:20])
+
+
+def test_homework_downloads_are_the_student_notebooks() -> None:
+    """Each homework page's download is the student notebook of exercises/, byte for byte."""
+    for name in HOMEWORK:
+        downloads = list((HTML / "_downloads").rglob(f"{name}.ipynb"))
+        assert len(downloads) == 1, f"{name}.ipynb: {len(downloads)} downloads in the built book (1 wanted)"
+        assert downloads[0].read_bytes() == (ROOT / "exercises" / f"{name}.ipynb").read_bytes()
+
+
 @pytest.mark.parametrize("page", chapter_pages(), ids=page_id)
 def test_page_reads_offline(page: Path, server: str, browser: Chromium) -> None:
     source = page.read_text(encoding="utf-8")
@@ -170,3 +199,57 @@ def test_page_reads_offline(page: Path, server: str, browser: Chromium) -> None:
     tab.screenshot(shot)
     tab.close()
     assert shot.is_file() and shot.stat().st_size > 10_000, f"no screenshot written for {page.name}"
+
+
+#: Finds the first collapsed "Solution" of a page and reports whether its body is shown.
+SOLUTION_STATE = """
+(() => {
+  const box = [...document.querySelectorAll('.admonition.dropdown')]
+    .find((el) => (el.querySelector('.admonition-title') || {}).textContent.trim().startsWith('Solution'));
+  if (!box) return null;
+  const body = [...box.children].filter((el) => !el.classList.contains('admonition-title'));
+  const shown = body.some((el) => el.getClientRects().length > 0 && el.getBoundingClientRect().height > 0);
+  return {shown: shown, math: box.querySelectorAll('mjx-container').length,
+          raw: ['\\\\(', '\\\\[', '$$'].some((m) => box.innerText.includes(m))};
+})()
+"""
+
+
+def test_a_solution_is_hidden_until_clicked(server: str, browser: Chromium) -> None:
+    """A chapter's worked solution is collapsed; one click opens it, and the math inside is typeset."""
+    url = f"{server}/book/mdp_dynamic_programming.html"
+    tab = rendered(browser, url, math=True, widgets=False)
+    tab.wait_for("document.querySelector('.admonition.dropdown .toggle-button, .admonition.dropdown button')")
+    before = tab.evaluate(SOLUTION_STATE)
+    assert before is not None, "no collapsed Solution on the DP chapter's page"
+    assert not before["shown"], "the worked solution is visible before it is clicked"
+    tab.evaluate("""
+      [...document.querySelectorAll('.admonition.dropdown')]
+        .find((el) => el.querySelector('.admonition-title').textContent.trim().startsWith('Solution'))
+        .querySelector('.admonition-title').click()
+    """)
+    tab.wait_for(f"({SOLUTION_STATE}).shown", timeout=10)
+    after = tab.evaluate(SOLUTION_STATE)
+    assert after["math"] > 0 and not after["raw"], f"the math inside the opened solution is not typeset: {after}"
+    SCREENSHOTS.mkdir(parents=True, exist_ok=True)
+    tab.screenshot(SCREENSHOTS / "solution_opened.png")
+    tab.close()
+
+
+def test_a_homework_page_renders_with_its_download_link(server: str, browser: Chromium) -> None:
+    """The HW2 page shows the notebook, the download-and-submit note, and a link that downloads the .ipynb."""
+    tab = rendered(browser, f"{server}/exercises/hw2_mdp.html", math=True, widgets=False)
+    info = tab.evaluate("""
+      (() => {
+        const link = document.querySelector('a.download[href$="hw2_mdp.ipynb"]');
+        return {href: link && link.getAttribute('href'), text: document.body.innerText,
+                cells: document.querySelectorAll('.cell').length};
+      })()
+    """)
+    assert info["href"], "no download link for hw2_mdp.ipynb on the HW2 page"
+    assert "Download and submit" in info["text"] and "restart the kernel" in info["text"].lower()
+    assert info["cells"] > 5 and "not attempted yet" in info["text"], "the homework's cells and outputs are missing"
+    downloaded = tab.evaluate(f"fetch({info['href']!r}).then((r) => r.text())", await_promise=True)
+    notebook = json.loads(downloaded)
+    assert any("check(" in "".join(c["source"]) for c in notebook["cells"]), "the download is not the homework"
+    tab.close()

@@ -60,7 +60,6 @@ PSEUDOCODE = {
 #: Chapters whose exercises and apparatus are still being written (issue 15, editor B): remove a chapter
 #: from this set in the commit that gives it its apparatus.
 PENDING = {
-    "sarsa_vs_q_learning",
     "linear_regression",
     "feature_q_learning",
     "pendulum_swing_up",
