@@ -39,7 +39,6 @@ execute:
 # missing key is a warning, so the strict build fails on it.
 bibtex_bibfiles:
   - references.bib
-bibtex_reference_style: author_year
 
 parse:
   myst_enable_extensions:
@@ -73,6 +72,7 @@ sphinx:
       vendor/requirejs/require.js: {}
       vendor/html-manager/embed-amd.js: {}
     html_show_copyright: false
+    bibtex_reference_style: author_year
     nb_execution_raise_on_error: true
     nb_merge_streams: true
     suppress_warnings: ["mystnb.unknown_mime_type"]

@@ -219,7 +219,7 @@ def test_a_solution_is_hidden_until_clicked(server: str, browser: Chromium) -> N
     """A chapter's worked solution is collapsed; one click opens it, and the math inside is typeset."""
     url = f"{server}/book/mdp_dynamic_programming.html"
     tab = rendered(browser, url, math=True, widgets=False)
-    tab.wait_for("document.querySelector('.admonition.dropdown .toggle-button, .admonition.dropdown button')")
+    tab.wait_for("!!document.querySelector('.admonition.dropdown .toggle-button')")
     before = tab.evaluate(SOLUTION_STATE)
     assert before is not None, "no collapsed Solution on the DP chapter's page"
     assert not before["shown"], "the worked solution is visible before it is clicked"
@@ -228,6 +228,7 @@ def test_a_solution_is_hidden_until_clicked(server: str, browser: Chromium) -> N
         .find((el) => el.querySelector('.admonition-title').textContent.trim().startsWith('Solution'))
         .querySelector('.admonition-title').click()
     """)
+    tab.evaluate("document.querySelector('.admonition.dropdown').scrollIntoView()")
     tab.wait_for(f"({SOLUTION_STATE}).shown", timeout=10)
     after = tab.evaluate(SOLUTION_STATE)
     assert after["math"] > 0 and not after["raw"], f"the math inside the opened solution is not typeset: {after}"
