@@ -257,9 +257,11 @@ def bellman_backup(mdp: TabularMDP, v: np.ndarray) -> np.ndarray:
 
 #: Ties of :func:`greedy_policy`: actions whose values are within this much of the best, times
 #: ``max(1, largest |best value|)``, count as tied.  Values that are equal in exact arithmetic come out of a BLAS
-#: product or a sum a few ulps apart, in an order that depends on the CPU (its SIMD width, FMA and
-#: BLAS kernel); an exact-tie rule would then pick a different action on another machine.
-TIE_RTOL = 1e-12
+#: product or a sum a few ulps apart, in an order that depends on the CPU (its SIMD width, FMA and BLAS kernel);
+#: an exact-tie rule would then pick a different action on another machine.  The tolerance is a few dozen ulps:
+#: large enough for the rounding of the short rows of the course's MDPs, small enough to keep real differences
+#: (value iteration on FrozenLake 8x8 with gamma = 1 separates its cautious actions by 5e-14 and more).
+TIE_RTOL = 1e-14
 
 
 def greedy_policy(q: np.ndarray, *, rtol: float = TIE_RTOL) -> np.ndarray:

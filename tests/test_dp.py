@@ -513,9 +513,9 @@ def test_greedy_policy_treats_rounding_level_differences_as_ties():
     # 0.1 + 0.2 rounds to 0.30000000000000004: equal to 0.3 in exact arithmetic, so a tie
     assert greedy_policy([[0.3, 0.1 + 0.2]]).tolist() == [0]
     assert greedy_policy([[0.3, 0.1 + 0.2]], rtol=0).tolist() == [1]
-    # the tolerance scales with the values: 1e-7 apart at 1e6 is rounding, 1e-9 apart at 1 is not
-    assert greedy_policy([[1e6, 1e6 + 1e-7, 0.0]]).tolist() == [0]
-    assert greedy_policy([[1.0, 1.0 + 1e-9, 0.0]]).tolist() == [1]
+    # the tolerance scales with the values: 1e-9 apart at 1e6 is rounding, 1e-12 apart at 1 is not
+    assert greedy_policy([[1e6, 1e6 + 1e-9, 0.0]]).tolist() == [0]
+    assert greedy_policy([[1.0, 1.0 + 1e-12, 0.0]]).tolist() == [1]
     # an infinite entry does not make every action a tie
     assert greedy_policy([[0.1, -np.inf, 0.2], [-np.inf, 5.0, 5.0 + 1e-3]]).tolist() == [2, 2]
 
