@@ -438,7 +438,7 @@ def shooting_descent(
     ...                           n_samples=10, sigma=0.1, rng=0, antithetic=True)
     >>> best = lqr([[1, dt], [0, 1]], [[0], [dt]], np.diag([1, 0.1]), [[0.1]], np.diag([10, 1.0]), 20)
     >>> J_star = best.optimal_cost([1.0, 0.0])
-    >>> round(J_star, 2), round(result.cost_history[0], 2), bool(result.cost < 1.01 * J_star)
+    >>> round(J_star, 2), round(float(result.cost_history[0]), 2), bool(result.cost < 1.01 * J_star)
     (9.53, 30.0, True)
     """
     f = check_callable(f, "f", _F)
@@ -1027,17 +1027,20 @@ def gym_pendulum_model(env: Any = None) -> tuple[Model, Model]:
     def f(x: Any, u: Any) -> np.ndarray:
         x = np.asarray(x, dtype=np.float64)
         th, thdot = x[..., 0], x[..., 1]
-        u = np.clip(np.asarray(u, dtype=np.float64), -max_torque, max_torque)
+        u = np.minimum(np.maximum(u, -max_torque), max_torque)  # np.clip, without its call overhead
         # the environment's expression, in its order of operations
         newthdot = thdot + (3 * g / (2 * l) * np.sin(th) + 3.0 / (m * l**2) * u) * dt
-        newthdot = np.clip(newthdot, -max_speed, max_speed)
-        return np.stack([th + newthdot * dt, newthdot], axis=-1)
+        newthdot = np.minimum(np.maximum(newthdot, -max_speed), max_speed)
+        out = np.empty(x.shape)
+        out[..., 0] = th + newthdot * dt
+        out[..., 1] = newthdot
+        return out
 
     def cost(x: Any, u: Any) -> np.ndarray:
         x = np.asarray(x, dtype=np.float64)
         th = ((x[..., 0] + np.pi) % (2 * np.pi)) - np.pi
         thdot = x[..., 1]
-        u = np.clip(np.asarray(u, dtype=np.float64), -max_torque, max_torque)
+        u = np.minimum(np.maximum(u, -max_torque), max_torque)
         return th * th + 0.1 * (thdot * thdot) + 0.001 * (u * u)
 
     return f, cost
@@ -1088,6 +1091,8 @@ def _next_state(f: Model, x: np.ndarray, u: Any, name: str = "f") -> np.ndarray:
 
 
 def _number(value: Any, what: str) -> float:
+    if isinstance(value, (float, np.floating)):  # the common case, without building an array
+        return float(value)
     a = np.asarray(value, dtype=np.float64)
     if a.size != 1:
         raise ValueError(f"{what} must return one number; got shape {a.shape}")
