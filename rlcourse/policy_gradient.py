@@ -612,6 +612,7 @@ def gaussian_reinforce(
     sigma: float,
     seed: int | np.random.Generator,
     alpha_baseline: float = 0.01,
+    baseline_features: Callable[[np.ndarray], Any] | None = None,
     w0: Sequence[float] | None = None,
     reset_options: dict | None = None,
     progress: bool = False,
@@ -677,15 +678,22 @@ def gaussian_reinforce(
     rng, env_seed = start_run(seed)
     shape = env.action_space.shape
 
+    psi_f = features if baseline_features is None else check_callable(
+        baseline_features, "baseline_features", "a function baseline_features(x) -> vector of numbers, or None")
+
     def phi(x: Any) -> list[float]:
         return np.asarray(features(x), dtype=np.float64).ravel().tolist()
 
+    def psi(x: Any) -> list[float]:
+        return np.asarray(psi_f(x), dtype=np.float64).ravel().tolist()
+
     obs, _ = env.reset(seed=env_seed, options=reset_options)
     d = len(phi(obs))
+    d_b = len(psi(obs))
     w = [0.0] * d if w0 is None else check_array(w0, "w0", ndim=(1,), what=f"weights, shape ({d},)").tolist()
     if len(w) != d:
         raise ValueError(f"w0 must have d = {d} entries, one per feature; got {len(w)}")
-    wb = [0.0] * d
+    wb = [0.0] * d_b
     returns = np.zeros(n_episodes)
     lengths = np.zeros(n_episodes, dtype=np.int64)
     history = [list(w)]
@@ -693,27 +701,30 @@ def gaussian_reinforce(
     for k in trange(n_episodes, disable=not progress, desc="Gaussian REINFORCE"):
         if k > 0:
             obs, _ = env.reset(options=reset_options)
-        xs, acts, rewards = [], [], []
+        xs, ys, acts, rewards = [], [], [], []
         while True:
             f = phi(obs)
             mean = math.fsum(wi * fi for wi, fi in zip(w, f))  # w . phi(x), no BLAS
             a = mean + sigma * float(rng.standard_normal())
-            obs, r, terminated, truncated, _ = env.step(np.full(shape, a))
             xs.append(f)
+            ys.append(psi(obs))
+            obs, r, terminated, truncated, _ = env.step(np.full(shape, a))
             acts.append((a, mean))
             rewards.append(float(r))
             if terminated or truncated:
                 break
         # Bootstrap on `terminated` only: a cut episode is completed by the baseline.
-        G = 0.0 if terminated else math.fsum(wi * fi for wi, fi in zip(wb, phi(obs)))
+        G = 0.0 if terminated else math.fsum(wi * yi for wi, yi in zip(wb, psi(obs)))
         grad = [0.0] * d
         for t in reversed(range(len(rewards))):
             G = rewards[t] + gamma * G
-            f = xs[t]
+            f, y = xs[t], ys[t]
             a, mean = acts[t]
-            delta = G - math.fsum(wi * fi for wi, fi in zip(wb, f))
-            for i in range(d):
-                wb[i] += alpha_b * delta * f[i]
+            delta = G - math.fsum(wi * yi for wi, yi in zip(wb, y))
+            norm = math.fsum(yi * yi for yi in y)
+            if norm > 0:  # normalised LMS: stable for any alpha_baseline < 2
+                for i in range(d_b):
+                    wb[i] += alpha_b * delta * y[i] / norm
             scale = gamma**t * delta * (a - mean) / (sigma * sigma)
             for i in range(d):
                 grad[i] += scale * f[i]
