@@ -26,6 +26,14 @@ regression, features, linear_q
     semi-gradient linear Q-learning.
 nn, dqn
     A small multilayer perceptron in numpy and deep Q-networks.
+trajopt
+    Trajectory optimisation by sampling: single shooting with the sampled
+    gradient, the cross-entropy method, MPPI, and finite-horizon LQR as the
+    exact reference; the pendulums as simulators ``f(x, u)``.
+policy_gradient
+    The softmax policy and its exact gradient (policy gradient theorem),
+    REINFORCE with and without baseline, one-step actor-critic, and a
+    linear-Gaussian policy for continuous actions.
 walker_study
     The learner and the convergence study of the simple-walker paper.
 grading
@@ -60,9 +68,11 @@ _LAZY = (
     "nn",
     "plotting",
     "policies",
+    "policy_gradient",
     "regression",
     "schedules",
     "td",
+    "trajopt",
     "walker_study",
 )
 

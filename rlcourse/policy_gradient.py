@@ -305,7 +305,8 @@ def episode_gradients(
     theta = _check_theta(theta, (S, A)).tolist()
     n_episodes = check_n_episodes(n_episodes)
     gamma = check_gamma(gamma)
-    b = np.zeros(S) if baseline is None else check_array(baseline, "baseline", ndim=(1,), what=f"values b(s), shape ({S},)")
+    what = f"values b(s), shape ({S},)"
+    b = np.zeros(S) if baseline is None else check_array(baseline, "baseline", ndim=(1,), what=what)
     if b.shape != (S,):
         raise ValueError(f"baseline must have shape ({S},), one value per state; got {b.shape}")
     b = b.tolist()
@@ -492,7 +493,8 @@ def actor_critic(
         \delta = r + \gamma\, v(s') - v(s) \quad (\delta = r - v(s) \text{ if } s' \text{ is terminal}),
 
         v(s) \leftarrow v(s) + \alpha_c\, \delta, \qquad
-        \theta(s, \cdot) \leftarrow \theta(s, \cdot) + \alpha_a\, I\, \delta\, \nabla_{\theta(s, \cdot)} \log \pi(a \mid s),
+        \theta(s, \cdot) \leftarrow \theta(s, \cdot)
+        + \alpha_a\, I\, \delta\, \nabla_{\theta(s, \cdot)} \log \pi(a \mid s),
 
     with :math:`I = \gamma^t` at the ``t``-th step of the episode.  The
     critic's TD error replaces REINFORCE's :math:`G_t - b(s_t)`: it is
@@ -524,12 +526,14 @@ def actor_critic(
 
     Examples
     --------
-    The 4x3 world: the greedy policy learned is the optimal one of value iteration:
+    The 4x3 world with a start in every free cell (an on-policy learner only
+    learns where its policy goes; from (1,1) alone it rarely sees the bottom
+    row): the greedy policy learned is the optimal one of value iteration:
 
     >>> from rlcourse.dp import is_greedy, value_iteration
     >>> from rlcourse.envs import GridWorld
-    >>> env = GridWorld()
-    >>> result = actor_critic(env, 2000, alpha_actor=0.5, alpha_critic=0.1, gamma=0.9, seed=0)
+    >>> env = GridWorld(layout=("...+", ".#.-", "...."))
+    >>> result = actor_critic(env, 500, alpha_actor=0.5, alpha_critic=0.1, gamma=0.9, seed=0)
     >>> is_greedy(result.policy, value_iteration(env.to_mdp(gamma=0.9)).q, atol=1e-9)
     True
     """
@@ -630,28 +634,43 @@ def gaussian_reinforce(
     so the same update as :func:`reinforce` works for a continuous action:
     after each episode, for every step ``t``,
     :math:`w \leftarrow w + \alpha \gamma^t (G_t - b(x_t))
-    \nabla_w \log \pi(a_t \mid x_t)` with the linear baseline
-    :math:`b(x) = w_b \cdot \phi(x)` learned by
-    :math:`w_b \leftarrow w_b + \alpha_b (G_t - b(x_t)) \phi(x_t)`.
-    The action sent to the environment is the sample itself (the
-    environment clips it to its bounds); ``sigma`` stays fixed.  Truncation
-    is handled as in :func:`reinforce`: the return of a cut episode is
-    completed with the baseline of the last state.
+    \nabla_w \log \pi(a_t \mid x_t)` (summed over the episode, at the
+    weights that played it), with the baseline :math:`b(x) = w_b \cdot
+    \psi(x)` learned by normalised least mean squares, :math:`w_b
+    \leftarrow w_b + \alpha_b (G_t - b(x_t))\, \psi(x_t) / \|\psi(x_t)\|^2`
+    (stable for any :math:`\alpha_b < 2`, whatever the scale of the
+    features).  The action sent to the environment is the sample itself
+    (the environment clips it to its bounds); ``sigma`` stays fixed.
+    Truncation is handled as in :func:`reinforce`: the return of a cut
+    episode is completed with the baseline of the last state.
+
+    **A trap: a linear mean and a bounded actuator.**  Where :math:`|w \cdot
+    \phi(x)|` is far beyond the action bound, the environment applies the
+    bound whatever the noise, so the term :math:`(a - \mu)/\sigma^2` of
+    that step carries no information: it is zero-mean noise, and if it is
+    so in every state visited the weights random-walk away.  Scale the
+    features (so that one step cannot throw the mean far past the bound)
+    and keep ``alpha`` small; the weights are checked after each episode
+    and a divergence is reported.
 
     Parameters
     ----------
     env : gymnasium.Env or str
         An environment with a ``Box`` action space of one number, e.g.
-        ``gymnasium.make("Pendulum-v1", max_episode_steps=100)``.
+        ``gymnasium.make("Pendulum-v1", max_episode_steps=30)``.
     n_episodes : int
     features : callable
-        :math:`\phi(x)`, observation to a vector of ``d`` numbers.
+        :math:`\phi(x)`, observation to a vector of ``d`` numbers (the policy's features).
     alpha, alpha_baseline : float
-        Step sizes, ``> 0``.
+        Step sizes, ``> 0`` (``alpha_baseline < 2``).
     gamma : float
     sigma : float
         Standard deviation of the actions, ``> 0``.
     seed : int or numpy.random.Generator
+    baseline_features : callable, optional
+        :math:`\psi(x)` for the baseline (default ``features``); the return
+        usually grows with the distance to the goal, so squares of the
+        policy's features fit it better than the features themselves.
     w0 : sequence of float, optional
         Initial weights (default zeros).
     reset_options : dict, optional
@@ -663,6 +682,27 @@ def gaussian_reinforce(
     Returns
     -------
     GaussianPolicyResult
+
+    Raises
+    ------
+    RuntimeError
+        If the weights stop being finite (the step size is too large).
+
+    Examples
+    --------
+    Balancing Gymnasium's pendulum (0 is upright there) with gravity halved,
+    so that the torque limit of 2 can hold it from 0.8 rad, from starts
+    within 0.5 rad: a PD controller :math:`u = w_1 \sin\theta + w_2
+    \dot\theta/8` is learned from scratch:
+
+    >>> import gymnasium as gym
+    >>> env = gym.make("Pendulum-v1", max_episode_steps=30, g=5.0)
+    >>> result = gaussian_reinforce(
+    ...     env, 100, features=lambda o: (o[1], o[2] / 8), alpha=0.03, gamma=0.95, sigma=0.5, seed=0,
+    ...     alpha_baseline=0.5, baseline_features=lambda o: (1.0, o[1] ** 2, o[2] ** 2 / 64, 1.0 - o[0]),
+    ...     reset_options={"x_init": 0.5, "y_init": 0.2})
+    >>> bool(result.w[0] < -3), result.w_history.shape   # push against the angle
+    (True, (101, 2))
     """
     from gymnasium import spaces
 
@@ -673,6 +713,8 @@ def gaussian_reinforce(
     features = check_callable(features, "features", "a function features(x) -> vector of d numbers")
     alpha = check_positive(alpha, "alpha")
     alpha_b = check_positive(alpha_baseline, "alpha_baseline")
+    if alpha_b >= 2:
+        raise ValueError(f"alpha_baseline must be below 2 (normalised LMS); got {alpha_baseline!r}")
     gamma = check_gamma(gamma)
     sigma = check_positive(sigma, "sigma")
     rng, env_seed = start_run(seed)
@@ -730,6 +772,9 @@ def gaussian_reinforce(
                 grad[i] += scale * f[i]
         for i in range(d):
             w[i] += alpha * grad[i]
+        if not all(math.isfinite(x) for x in w + wb):
+            raise RuntimeError(f"the weights diverged in episode {k}: reduce alpha (or alpha_baseline), "
+                               "or scale the features")
         returns[k] = math.fsum(rewards)
         lengths[k] = len(rewards)
         history.append(list(w))

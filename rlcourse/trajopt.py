@@ -20,7 +20,7 @@ piece                                       what it is
 :func:`rollout`                             the states :math:`x_0, \dots, x_N` of a control sequence
 :func:`shooting_cost`                       :math:`J(u)`, the single-shooting objective
 :func:`rollout_costs`                       :math:`J` of each of ``K`` sampled sequences (loop, or batch)
-:func:`sampled_gradient`                    :math:`\frac{1}{K\sigma}\sum_k (J(\bar u + \sigma\epsilon_k) - J(\bar u))\epsilon_k`
+:func:`sampled_gradient`                    the lecture's estimate of :math:`\nabla J` from ``K`` perturbations
 :func:`shooting_descent`                    :math:`\bar u \leftarrow \bar u - \alpha \hat\nabla J(\bar u)`, repeated
 :func:`cem`                                 the cross-entropy method: refit a Gaussian to the best samples
 :func:`mppi`                                model predictive path integral control (receding horizon)
@@ -1073,8 +1073,10 @@ def _check_bounds(u_min: Any, u_max: Any) -> tuple[float, float]:
 
 
 def _real(value: Any, name: str) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)) or not np.isfinite(value):
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
         raise TypeError(f"{name} must be a finite number or None; got {value!r}")
+    if not np.isfinite(value):
+        raise ValueError(f"{name} must be a finite number or None; got {value!r}")
     return float(value)
 
 

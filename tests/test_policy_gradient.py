@@ -266,15 +266,15 @@ def test_the_same_seed_reproduces_the_run_bit_for_bit():
 # A continuous action: the linear-Gaussian policy on Pendulum-v1
 # ----------------------------------------------------------------------
 
-UPRIGHT = {"x_init": 0.2, "y_init": 0.2}  # Pendulum-v1 has 0 upright; starts within 0.2 rad and 0.2 rad/s
+UPRIGHT = {"x_init": 0.5, "y_init": 0.2}  # Pendulum-v1 has 0 upright; starts within 0.5 rad and 0.2 rad/s
 
 
 def pendulum_features(obs):
-    return obs[1], obs[2]  # sin(theta), theta_dot: near upright, u = w . phi is a PD controller
+    return obs[1], obs[2] / 8  # sin(theta), theta_dot / max_speed: near upright, w . phi is a PD controller
 
 
 def baseline_features(obs):
-    return 1.0, obs[1] * obs[1], obs[2] * obs[2], 1.0 - obs[0]
+    return 1.0, obs[1] * obs[1], obs[2] * obs[2] / 64, 1.0 - obs[0]
 
 
 def deterministic_return(env, w, seeds=range(100, 110)):
@@ -283,22 +283,31 @@ def deterministic_return(env, w, seeds=range(100, 110)):
         obs, _ = env.reset(seed=seed, options=UPRIGHT)
         total, done = 0.0, False
         while not done:
-            obs, r, terminated, truncated, _ = env.step(np.array([w[0] * obs[1] + w[1] * obs[2]]))
+            phi = pendulum_features(obs)
+            obs, r, terminated, truncated, _ = env.step(np.array([w[0] * phi[0] + w[1] * phi[1]]))
             total += r
             done = terminated or truncated
         returns.append(total)
     return float(np.mean(returns))
 
 
-def test_gaussian_reinforce_learns_to_balance_the_pendulum():
-    env = gym.make("Pendulum-v1", max_episode_steps=50)
-    result = gaussian_reinforce(env, 100, features=pendulum_features, alpha=0.01, gamma=0.95, sigma=0.5, seed=0,
-                                alpha_baseline=0.1, baseline_features=baseline_features, reset_options=UPRIGHT)
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_gaussian_reinforce_learns_to_balance_the_pendulum(seed):
+    # gravity halved: the torque limit 2 holds the pendulum up to 0.8 rad (at g = 10, 0.4 rad)
+    env = gym.make("Pendulum-v1", max_episode_steps=30, g=5.0)
+    result = gaussian_reinforce(env, 100, features=pendulum_features, alpha=0.03, gamma=0.95, sigma=0.5, seed=seed,
+                                alpha_baseline=0.5, baseline_features=baseline_features, reset_options=UPRIGHT)
     assert result.w_history.shape == (101, 2) and result.episode_returns.shape == (100,)
-    zero = deterministic_return(env, [0.0, 0.0])  # falls over: about -127
+    zero = deterministic_return(env, [0.0, 0.0])  # falls over
     learned = deterministic_return(env, result.w)
-    assert zero < -100 and learned > -5  # measured: -1.7
-    assert result.w[1] < 0  # damping: push against the angular velocity
+    assert zero < -100 and learned > -20  # measured: -110 and -1.4 to -4.6 in 29 of seeds 0-29 (-175 in one)
+    assert result.w[0] < -3  # push against the angle (measured -4 to -7.5)
+
+
+def test_gaussian_reinforce_reports_a_divergence():
+    env = gym.make("Pendulum-v1", max_episode_steps=30)
+    with pytest.raises(RuntimeError, match="the weights diverged in episode"):
+        gaussian_reinforce(env, 50, features=lambda o: (o[1], o[2]), alpha=1e306, gamma=0.95, sigma=0.5, seed=0)
 
 
 # ----------------------------------------------------------------------

@@ -404,7 +404,7 @@ def test_wrong_shapes_of_u_and_x0_are_refused():
 
 
 def test_a_model_returning_the_wrong_shape_is_named():
-    with pytest.raises(ValueError, match=r"f\(x, u\) must return the next state, shape \(2,\) like x0; got shape \(3,\)"):
+    with pytest.raises(ValueError, match=r"f\(x, u\) must return the next state, shape \(2,\) like x0; got shape \(3,"):
         rollout(lambda x, u: np.zeros(3), X0, np.zeros(2))
     with pytest.raises(ValueError, match=r"cost\(x, u\) must return one number; got shape \(2,\)"):
         shooting_cost(f_lq, lambda x, u: x, None, X0, np.zeros(2))
