@@ -48,7 +48,8 @@ exceed 1 (a preference is not a probability).
 **Portable decisions.**  Inside the learning loops the softmax is computed
 on Python floats in a fixed order (``math.exp`` of the preferences minus
 their maximum, summed left to right) and the action is drawn by comparing
-one ``rng.random()`` with the cumulative sums; nothing goes through BLAS.
+one ``rng.random()`` with the cumulative sums; the powers :math:`\gamma^t`
+are products, not ``gamma ** t`` (libm's ``pow``); nothing goes through BLAS.
 A different ``exp`` in the last bit (libm differs between systems) changes
 an action only if the uniform draw falls within about ``1e-16`` of a
 boundary.  :func:`softmax_policy`, :func:`exact_policy_gradient` and
@@ -231,6 +232,14 @@ def _sample(probs: list[float], rng: np.random.Generator) -> int:
     return len(probs) - 1  # the last action takes what rounding leaves of the sum
 
 
+def _powers(gamma: float, n: int) -> list[float]:
+    """``[1, gamma, gamma^2, ..., gamma^(n-1)]`` by repeated multiplication (``**`` is libm's pow, not portable)."""
+    out = [1.0] * n
+    for t in range(1, n):
+        out[t] = out[t - 1] * gamma
+    return out
+
+
 def _run_episode(env: gym.Env, theta: list[list[float]], rng: np.random.Generator, seed: int | None):
     """One episode of the softmax policy: states, actions, rewards, the probabilities used, and how it ended."""
     s, _ = env.reset(seed=seed)
@@ -317,10 +326,11 @@ def episode_gradients(
         if not terminated:
             raise ValueError("an episode was truncated: episode_gradients needs episodes that terminate")
         G = 0.0
+        discount = _powers(gamma, len(states))
         for t in reversed(range(len(states))):
             G = rewards[t] + gamma * G
             s, a, p = states[t], actions[t], probs[t]
-            scale = gamma**t * (G - b[s])
+            scale = discount[t] * (G - b[s])
             for c in range(A):  # d log pi(a|s) / d theta(s, c) = [a = c] - pi(c|s)
                 out[k, s, c] += scale * ((c == a) - p[c])
     return out
@@ -454,13 +464,14 @@ def reinforce(
             env, theta, rng, env_seed if k == 0 else None)
         # Bootstrap on `terminated` only: a cut episode still has a future, estimated by b.
         G = 0.0 if terminated or not baseline else b[s_last]
+        discount = _powers(gamma, len(states))  # gamma^t
         for t in reversed(range(len(states))):
             G = rewards[t] + gamma * G
             s, a, p = states[t], actions[t], probs[t]
             delta = G - b[s]
             if baseline:
                 b[s] += alpha_b * delta
-            step = alpha * gamma**t * delta
+            step = alpha * discount[t] * delta
             for c in range(A):
                 theta[s][c] += step * ((c == a) - p[c])
         returns[k] = math.fsum(rewards)
@@ -699,7 +710,7 @@ def gaussian_reinforce(
     >>> env = gym.make("Pendulum-v1", max_episode_steps=30, g=5.0)
     >>> result = gaussian_reinforce(
     ...     env, 100, features=lambda o: (o[1], o[2] / 8), alpha=0.03, gamma=0.95, sigma=0.5, seed=0,
-    ...     alpha_baseline=0.5, baseline_features=lambda o: (1.0, o[1] ** 2, o[2] ** 2 / 64, 1.0 - o[0]),
+    ...     alpha_baseline=0.5, baseline_features=lambda o: (1.0, o[1] * o[1], o[2] * o[2] / 64, 1.0 - o[0]),
     ...     reset_options={"x_init": 0.5, "y_init": 0.2})
     >>> bool(result.w[0] < -3), result.w_history.shape   # push against the angle
     (True, (101, 2))
@@ -758,6 +769,7 @@ def gaussian_reinforce(
         # Bootstrap on `terminated` only: a cut episode is completed by the baseline.
         G = 0.0 if terminated else math.fsum(wi * yi for wi, yi in zip(wb, psi(obs)))
         grad = [0.0] * d
+        discount = _powers(gamma, len(rewards))
         for t in reversed(range(len(rewards))):
             G = rewards[t] + gamma * G
             f, y = xs[t], ys[t]
@@ -767,7 +779,7 @@ def gaussian_reinforce(
             if norm > 0:  # normalised LMS: stable for any alpha_baseline < 2
                 for i in range(d_b):
                     wb[i] += alpha_b * delta * y[i] / norm
-            scale = gamma**t * delta * (a - mean) / (sigma * sigma)
+            scale = discount[t] * delta * (a - mean) / (sigma * sigma)
             for i in range(d):
                 grad[i] += scale * f[i]
         for i in range(d):
