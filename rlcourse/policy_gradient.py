@@ -413,6 +413,9 @@ def reinforce(
     Carlo update :math:`b(s_t) \leftarrow b(s_t) + \alpha_b (G_t -
     b(s_t))` (Sutton and Barto's "REINFORCE with baseline"); without, :math:`b = 0`.
 
+    The step-size advice of :func:`actor_critic` applies: scale ``alpha`` to
+    the size of the returns.
+
     **Truncated episodes.**  REINFORCE needs the return; when a time limit
     cuts an episode (``truncated=True``), the state reached is not terminal
     and the missing tail is not zero: with a baseline, the return is
@@ -514,6 +517,16 @@ def actor_critic(
 
     Same conventions as :func:`rlcourse.control.q_learning`: seeding, result,
     and the target bootstraps on ``terminated`` only, never on ``truncated``.
+
+    **Step sizes and rewards.**  The preferences move by about
+    :math:`\alpha_a |\delta|` per step, and a TD error can be as large as the
+    largest reward (-100 for CliffWalking's cliff).  Once the preferences of
+    a state differ by more than about 37, its probabilities round to exactly
+    0 and 1, the factor :math:`1 - \pi(a \mid s)` of the update is 0, and the
+    policy there stops changing; if that action leads nowhere (into a wall)
+    and the environment has no time limit, the episode never ends.  Scale
+    :math:`\alpha_a` to the rewards (0.1 for CliffWalking), or add a time
+    limit (``gymnasium.make(..., max_episode_steps=...)``).
 
     Parameters
     ----------
