@@ -521,9 +521,9 @@ def actor_critic(
     **Step sizes and rewards.**  The preferences move by about
     :math:`\alpha_a |\delta|` per step, and a TD error can be as large as the
     largest reward (-100 for CliffWalking's cliff).  Once the preferences of
-    a state differ by more than about 37, its probabilities round to exactly
-    0 and 1, the factor :math:`1 - \pi(a \mid s)` of the update is 0, and the
-    policy there stops changing; if that action leads nowhere (into a wall)
+    a state differ by more than about 37, its largest probability rounds to
+    exactly 1 (the others are below ``1e-16``), the factor :math:`1 - \pi(a
+    \mid s)` of the update is 0, and the policy there stops changing; if that action leads nowhere (into a wall)
     and the environment has no time limit, the episode never ends.  Scale
     :math:`\alpha_a` to the rewards (0.1 for CliffWalking), or add a time
     limit (``gymnasium.make(..., max_episode_steps=...)``).
