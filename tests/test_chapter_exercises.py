@@ -59,9 +59,7 @@ PSEUDOCODE = {
 
 #: Chapters whose exercises and apparatus are still being written (issue 15, editor B): remove a chapter
 #: from this set in the commit that gives it its apparatus.
-PENDING = {
-    "sarsa_vs_q_learning",
-}
+PENDING: set[str] = set()
 
 EXERCISE = re.compile(r"^### Exercise (\d+)\.(\d+): \S", re.M)
 CHECK = re.compile(r"""^\s*check\(\s*["'](?P<id>[\w.]+)["']\s*,\s*(?P<answer>\w+)\s*\)\s*$""", re.M)
