@@ -24,6 +24,7 @@ piece                                       what it is
 :func:`shooting_descent`                    :math:`\bar u \leftarrow \bar u - \alpha \hat\nabla J(\bar u)`, repeated
 :func:`cem`                                 the cross-entropy method: refit a Gaussian to the best samples
 :func:`mppi`                                model predictive path integral control (receding horizon)
+:func:`mppi_weights`                        its weights :math:`w_k \propto e^{-J_k/\lambda}` of the sampled sequences
 :func:`lqr`                                 finite-horizon Riccati recursion, the exact answer for LQ problems
 :func:`pendulum_model`                      the package's pendulum as ``f(x, u)`` and ``l(x, u)``
 :func:`simulator`                           a Gymnasium env whose state can be set, as ``f`` and ``l``
@@ -78,6 +79,7 @@ __all__ = [
     "gym_pendulum_model",
     "lqr",
     "mppi",
+    "mppi_weights",
     "pendulum_model",
     "rollout",
     "rollout_costs",
@@ -592,6 +594,49 @@ class MPPIResult:
     effective_samples: np.ndarray
 
 
+def mppi_weights(costs: Any, temperature: float) -> np.ndarray:
+    r"""MPPI's weights of ``K`` sampled sequences: :math:`w_k \propto \exp(-(J_k - \min_j J_j) / \lambda)`, summing to 1.
+
+    The cheapest sample gets the largest weight; the temperature
+    :math:`\lambda` sets how much larger.  Subtracting the smallest cost
+    changes nothing after the normalisation (it multiplies every
+    :math:`e^{-J_k/\lambda}` by the same :math:`e^{\min_j J_j / \lambda}`), but
+    without it the exponentials of costs above about :math:`745\,\lambda`
+    all underflow to 0 and the weights become ``0 / 0``.
+
+    Parameters
+    ----------
+    costs : array_like, shape (K,)
+        The shooting costs :math:`J_k`; ``+inf`` (a rollout to avoid at all
+        costs) gets weight 0, but at least one must be finite.
+    temperature : float
+        :math:`\lambda > 0`.
+
+    Returns
+    -------
+    ndarray, shape (K,)
+        Non-negative weights that sum to 1 (up to rounding).
+
+    Examples
+    --------
+    >>> mppi_weights([1.0, 1.0 + np.log(3.0)], 1.0).round(6).tolist()   # e^0 : e^-log 3 = 3 : 1
+    [0.75, 0.25]
+    >>> mppi_weights([1001.0, 1001.0 + np.log(3.0)], 1.0).round(6).tolist()   # a shift changes nothing
+    [0.75, 0.25]
+    """
+    try:
+        J = np.array(costs, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise TypeError(f"costs must be the K costs of the samples, numbers of shape (K,); got {costs!r}") from None
+    if J.ndim != 1 or J.size == 0:
+        raise ValueError(f"costs must be the K costs of the samples, shape (K,); got shape {J.shape}")
+    if np.isnan(J).any() or (J == -np.inf).any() or not np.isfinite(J.min()):
+        raise ValueError("costs must be numbers or +inf, with at least one finite (no NaN, no -inf)")
+    temperature = check_positive(temperature, "temperature")
+    w = np.exp(-(J - J.min()) / temperature)
+    return w / w.sum()
+
+
 def mppi(
     f: Model,
     cost: Model,
@@ -620,9 +665,10 @@ def mppi(
     2. compute their shooting costs :math:`J_k` with the model ``f``
        (:func:`rollout_costs`);
     3. weight them by :math:`w_k \propto \exp(-(J_k - \min_j J_j) /
-       \lambda)` (subtracting the minimum changes nothing after
-       normalisation but keeps the exponentials from underflowing) and
-       set the plan to the weighted average :math:`U = \sum_k w_k v_k`;
+       \lambda)` (:func:`mppi_weights`; subtracting the minimum changes
+       nothing after normalisation but keeps the exponentials from
+       underflowing) and set the plan to the weighted average
+       :math:`U = \sum_k w_k v_k`;
     4. apply the first control :math:`U_0` to the plant (``plant``, by
        default the model itself) and move to the next state;
     5. shift the plan by one step (repeating its last control) to warm-start
@@ -703,8 +749,7 @@ def mppi(
     for _ in range(n_steps):
         samples = np.clip(plan + sigma * rng.standard_normal((n_samples, *plan.shape)), u_min, u_max)
         J = rollout_costs(f, cost, final_cost, x, samples, vectorised=vectorised)
-        w = np.exp(-(J - J.min()) / temperature)
-        w = w / w.sum()
+        w = mppi_weights(J, temperature)
         plan = (w.reshape(-1, *[1] * plan.ndim) * samples).sum(axis=0)  # sum_k w_k v_k, no BLAS
         effective.append(1.0 / (w * w).sum())
 

@@ -13,6 +13,7 @@ from rlcourse.trajopt import (
     gym_pendulum_model,
     lqr,
     mppi,
+    mppi_weights,
     pendulum_model,
     rollout,
     rollout_costs,
@@ -278,6 +279,40 @@ def test_mppi_vectorised_is_the_plain_mppi_bit_for_bit():
     fast = mppi(f, cost, [0.0, 0.0], rng=5, vectorised=True, **kwargs)
     np.testing.assert_array_equal(plain.states, fast.states)
     np.testing.assert_array_equal(plain.controls, fast.controls)
+
+
+def test_mppi_weights_are_the_normalised_exponentials_and_ignore_a_shift():
+    J = np.array([3.0, 1.0, 2.0, 5.0])
+    w = mppi_weights(J, 2.0)
+    e = np.exp(-J / 2.0)
+    np.testing.assert_allclose(w, e / e.sum(), rtol=1e-14)
+    # costs of a whole pendulum episode (about 1000): exp(-J) alone underflows to 0 for every sample
+    with np.errstate(all="ignore"):
+        naive = np.exp(-(J + 1000.0)) / np.exp(-(J + 1000.0)).sum()
+    assert np.isnan(naive).all()
+    np.testing.assert_allclose(mppi_weights(J + 1000.0, 2.0), w, rtol=1e-12)
+
+
+def test_mppi_weights_limits_of_the_temperature():
+    J = np.array([3.0, 1.0, 2.0, 1.0 + 1e-3])
+    cold = mppi_weights(J, 1e-6)  # lambda -> 0: all the weight on the cheapest sample
+    assert cold[1] == pytest.approx(1.0) and cold[[0, 2, 3]].max() < 1e-100
+    hot = mppi_weights(J, 1e9)  # lambda -> infinity: the plain mean
+    np.testing.assert_allclose(hot, 0.25, rtol=1e-8)
+    assert mppi_weights([2.0, np.inf], 1.0).tolist() == [1.0, 0.0]  # an infinite cost gets no weight
+
+
+def test_mppi_weights_check_their_input():
+    with pytest.raises(ValueError, match=r"costs must be the K costs of the samples, shape \(K,\); got shape \(2, 2\)"):
+        mppi_weights(np.zeros((2, 2)), 1.0)
+    with pytest.raises(ValueError, match=r"at least one finite \(no NaN, no -inf\)"):
+        mppi_weights([1.0, np.nan], 1.0)
+    with pytest.raises(ValueError, match=r"at least one finite"):
+        mppi_weights([np.inf, np.inf], 1.0)
+    with pytest.raises(TypeError, match=r"costs must be the K costs of the samples"):
+        mppi_weights(["a", 1.0], 1.0)
+    with pytest.raises(ValueError, match=r"temperature must be a finite number > 0"):
+        mppi_weights([1.0, 2.0], 0.0)
 
 
 # ----------------------------------------------------------------------
