@@ -25,6 +25,12 @@ parts:
   - caption: Case study
     chapters:
       - file: book/walker_case_study
+  # Last, as in the source documents (the Righetti lecture after its optimal control, the Tseng
+  # lecture in an appendix); here they also keep the numbers of chapters 1-11 and their exercises.
+  - caption: Policy search
+    chapters:
+      - file: book/trajectory_optimisation
+      - file: book/policy_gradient
   # The student notebooks, as they are (with their stored outputs); never exercises/source.
   - caption: Homework
     chapters:

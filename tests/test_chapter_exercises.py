@@ -55,6 +55,8 @@ PSEUDOCODE = {
     "sarsa_vs_q_learning": ("SARSA",),
     "feature_q_learning": ("linear Q-learning",),
     "dqn": ("DQN",),
+    "trajectory_optimisation": ("sampled-gradient descent", "CEM", "MPPI"),
+    "policy_gradient": ("REINFORCE", "actor-critic"),
 }
 
 #: Chapters whose exercises and apparatus are still being written (issue 15, editor B): remove a chapter
@@ -126,7 +128,7 @@ def _pending(stem: str):
 
 
 def test_the_toc_lists_the_chapters() -> None:
-    assert len(CHAPTERS) == 11, f"expected the 11 chapters of the course in _toc.yml; found {CHAPTERS}"
+    assert len(CHAPTERS) == 13, f"expected the 13 chapters of the course in _toc.yml; found {CHAPTERS}"
     assert set(PENDING) <= set(CHAPTERS) and set(PSEUDOCODE) <= set(CHAPTERS)
 
 

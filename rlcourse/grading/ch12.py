@@ -228,6 +228,8 @@ def _plan(samples, costs, temperature, *, kind: str = "right") -> dict[str, Any]
     V = np.asarray(samples, dtype=np.float64)
     J = np.asarray(costs, dtype=np.float64)
     lam = float(temperature)
+    if kind == "times" and lam == 1.0:
+        return None  # multiplying by 1 is dividing by 1: no mistake to recognise
     if kind == "right":
         w = trajopt.mppi_weights(J, lam)
     elif kind == "best":
