@@ -27,7 +27,8 @@ from matplotlib.patches import Rectangle
 
 from rlcourse.mdp import TabularMDP
 
-__all__ = ["DIRECTIONS", "FIGSIZE", "plot_convergence", "plot_mdp_values", "plot_value_grid"]
+__all__ = ["DIRECTIONS", "FIGSIZE", "moving_average", "plot_convergence", "plot_learning_curves", "plot_mdp_values",
+           "plot_value_grid"]
 
 #: Size in inches (at 100 dpi) of the figures these functions create.
 FIGSIZE = (6.4, 4.8)
@@ -289,6 +290,113 @@ def plot_convergence(
     ax.set_ylabel(ylabel)
     if label is not None:
         ax.legend()
+    ax.grid(True, alpha=0.3)
+    return fig
+
+
+def moving_average(x: Sequence[float] | np.ndarray, window: int) -> np.ndarray:
+    """The mean of every ``window`` consecutive entries along the last axis (``n - window + 1`` of them).
+
+    Entry ``k`` of the result is the mean of ``x[..., k:k + window]``: the value
+    reached at episode ``k + window`` (counted from 1) of a learning curve.
+
+    Examples
+    --------
+    >>> moving_average([1.0, 2.0, 3.0, 4.0], 2).tolist()
+    [1.5, 2.5, 3.5]
+    >>> moving_average([[0.0, 2.0, 4.0], [1.0, 1.0, 1.0]], 3).tolist()
+    [[2.0], [1.0]]
+    """
+    x = np.asarray(x, dtype=np.float64)
+    if x.ndim == 0 or x.shape[-1] == 0:
+        raise ValueError(f"x must have at least one entry along its last axis; got shape {x.shape}")
+    if isinstance(window, bool) or not isinstance(window, (int, np.integer)) or not 1 <= window <= x.shape[-1]:
+        raise ValueError(f"window must be an integer from 1 to {x.shape[-1]} (the length of the curve); got {window!r}")
+    c = np.cumsum(x, axis=-1)
+    c = np.concatenate([np.zeros((*x.shape[:-1], 1)), c], axis=-1)
+    return (c[..., window:] - c[..., :-window]) / window
+
+
+def plot_learning_curves(
+    curves: dict[str, Any],
+    *,
+    ax: Axes | None = None,
+    window: int = 1,
+    centre: str = "median",
+    band: tuple[float, float] | str | None = (0.1, 0.9),
+    colors: Sequence[str] | None = None,
+    xlabel: str = "episode",
+    ylabel: str = "return",
+    title: str | None = None,
+) -> Figure:
+    """Learning curves over seeds: for each learner a centre line and a band over its runs.
+
+    Parameters
+    ----------
+    curves : dict of name -> array_like, shape (n_seeds, n_episodes)
+        One row per run (seed) of a learner, one number per episode (for
+        example ``run_seeds(...).episode_returns``, or the stacked
+        ``episode_returns`` of single runs); the names go into the legend.
+    ax : matplotlib.axes.Axes, optional
+        Where to draw; default a new figure.
+    window : int
+        Each run is first smoothed by a :func:`moving_average` of this many
+        episodes, plotted at the last episode of its window.
+    centre : {"median", "mean"}
+        The line drawn for each learner.
+    band : (float, float), "range" or None
+        The quantiles of the runs between which the band is filled (default
+        10 % to 90 %), ``"range"`` for the minimum to the maximum, None for
+        no band.
+    colors : sequence of str, optional
+        One colour per learner (default: matplotlib's cycle).
+    xlabel, ylabel, title : str
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+
+    Examples
+    --------
+    >>> rng = np.random.default_rng(0)
+    >>> fig = plot_learning_curves({"a": rng.normal(size=(5, 50)), "b": 1 + rng.normal(size=(5, 50))}, window=10)
+    >>> fig
+    <Figure size 640x480 with 1 Axes>
+    >>> [line.get_label() for line in fig.axes[0].lines]
+    ['a: median of 5 runs', 'b: median of 5 runs']
+    """
+    if not isinstance(curves, dict) or not curves:
+        raise TypeError("curves must be a non-empty dict of name -> array of shape (n_seeds, n_episodes)")
+    if centre not in ("median", "mean"):
+        raise ValueError(f"centre must be 'median' or 'mean'; got {centre!r}")
+    if band is not None and band != "range":
+        if (not isinstance(band, (tuple, list)) or len(band) != 2
+                or not all(isinstance(q, (int, float)) and 0 <= q <= 1 for q in band) or not band[0] < band[1]):
+            raise ValueError(f"band must be two quantiles (lo, hi) with 0 <= lo < hi <= 1, 'range', or None; got {band!r}")
+    if colors is not None and len(colors) < len(curves):
+        raise ValueError(f"colors must give one colour per learner ({len(curves)}); got {len(colors)}")
+    arrays = {}
+    for name, values in curves.items():
+        a = np.asarray(values, dtype=np.float64)
+        if a.ndim != 2 or 0 in a.shape:
+            raise ValueError(f"curves[{name!r}] must have shape (n_seeds, n_episodes); got shape {a.shape}")
+        arrays[name] = moving_average(a, window)
+    fig, ax = _new_axes(ax)
+    for i, (name, smooth) in enumerate(arrays.items()):
+        color = colors[i] if colors is not None else f"C{i}"
+        k = np.arange(smooth.shape[1]) + window
+        line = np.median(smooth, axis=0) if centre == "median" else smooth.mean(axis=0)
+        ax.plot(k, line, color=color, label=f"{name}: {centre} of {smooth.shape[0]} runs")
+        if band == "range":
+            ax.fill_between(k, smooth.min(axis=0), smooth.max(axis=0), color=color, alpha=0.2, lw=0)
+        elif band is not None:
+            ax.fill_between(k, np.quantile(smooth, band[0], axis=0), np.quantile(smooth, band[1], axis=0),
+                            color=color, alpha=0.2, lw=0)
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(ylabel if window == 1 else f"{ylabel} (moving average of {window})")
+    if title is not None:
+        ax.set_title(title)
+    ax.legend(fontsize=8)
     ax.grid(True, alpha=0.3)
     return fig
 

@@ -176,3 +176,59 @@ def test_offline_jshtml_is_reproducible_and_loads_nothing() -> None:
     assert "font-awesome" not in first and "<link" not in first
     assert 'class="fa' not in first  # icons replaced by Unicode symbols
     assert first.count("data:image/png;base64") == 3
+
+
+def test_moving_average_is_the_mean_of_each_window():
+    from rlcourse.plotting import moving_average
+
+    x = np.random.default_rng(0).normal(size=(3, 40))
+    for window in (1, 7, 40):
+        expected = np.array([[row[k:k + window].mean() for k in range(40 - window + 1)] for row in x])
+        np.testing.assert_allclose(moving_average(x, window), expected, rtol=1e-12, atol=1e-12)
+    for bad in (0, 41, 2.5, True):
+        with pytest.raises(ValueError, match="window must be an integer from 1 to 40"):
+            moving_average(x, bad)
+
+
+def test_learning_curves_draw_the_centre_and_the_band_of_the_runs():
+    from matplotlib.collections import PolyCollection
+
+    from rlcourse.plotting import moving_average, plot_learning_curves
+
+    rng = np.random.default_rng(1)
+    runs = {"Q-learning": rng.normal(size=(20, 100)), "SARSA": 3 + rng.normal(size=(20, 100))}
+    fig = plot_learning_curves(runs, window=10, title="t")
+    ax = fig.axes[0]
+    assert repr(fig) == "<Figure size 640x480 with 1 Axes>" and ax.get_title() == "t"
+    assert ax.get_ylabel() == "return (moving average of 10)"
+    for line, (name, values) in zip(ax.lines, runs.items()):
+        smooth = moving_average(values, 10)
+        np.testing.assert_allclose(line.get_xdata(), np.arange(10, 101))
+        np.testing.assert_allclose(line.get_ydata(), np.median(smooth, axis=0))
+        assert line.get_label() == f"{name}: median of 20 runs"
+    bands = [c for c in ax.collections if isinstance(c, PolyCollection)]
+    assert len(bands) == 2
+    # the band of the first learner spans its 10 % to 90 % quantiles: its vertices' y values
+    ys = bands[0].get_paths()[0].vertices[:, 1]
+    smooth = moving_average(runs["Q-learning"], 10)
+    assert ys.min() == pytest.approx(np.quantile(smooth, 0.1, axis=0).min())
+    assert ys.max() == pytest.approx(np.quantile(smooth, 0.9, axis=0).max())
+    mean_fig = plot_learning_curves({"a": np.ones((2, 5))}, centre="mean", band="range")
+    np.testing.assert_allclose(mean_fig.axes[0].lines[0].get_ydata(), 1.0)
+
+
+def test_learning_curves_check_their_input():
+    from rlcourse.plotting import plot_learning_curves
+
+    with pytest.raises(TypeError, match="curves must be a non-empty dict"):
+        plot_learning_curves([np.zeros((2, 3))])
+    with pytest.raises(ValueError, match=r"curves\['a'\] must have shape \(n_seeds, n_episodes\); got shape \(3,\)"):
+        plot_learning_curves({"a": np.zeros(3)})
+    with pytest.raises(ValueError, match="centre must be 'median' or 'mean'"):
+        plot_learning_curves({"a": np.zeros((2, 3))}, centre="max")
+    with pytest.raises(ValueError, match="band must be two quantiles"):
+        plot_learning_curves({"a": np.zeros((2, 3))}, band=(0.9, 0.1))
+    with pytest.raises(ValueError, match="window must be an integer from 1 to 3"):
+        plot_learning_curves({"a": np.zeros((2, 3))}, window=5)
+    with pytest.raises(ValueError, match="colors must give one colour per learner"):
+        plot_learning_curves({"a": np.zeros((2, 3)), "b": np.zeros((2, 3))}, colors=["C0"])
