@@ -1,4 +1,4 @@
-"""Plots for the chapters: value heat maps with policy arrows, convergence curves.
+"""Plots for the chapters: value heat maps with policy arrows, convergence curves, learning curves over seeds.
 
 Plain matplotlib.  Each function draws into ``ax`` when given one, and
 otherwise into a new figure of the fixed size :data:`FIGSIZE` at 100 dpi
