@@ -13,7 +13,7 @@ STAMP    := $(VENV)/.rlcourse-installed
 BUILD    := _build
 CI_BUILD := $(BUILD)/ci
 JOBS     ?= 2
-NBVAL    := $(BIN)/pytest -p rlcourse._jupyter --nbval --nbval-current-env \
+NBVAL    := $(BIN)/pytest -p rlcourse.grading._kernel --nbval --nbval-current-env \
             --nbval-cell-timeout=600 --nbval-sanitize-with tests/nbval_sanitize.cfg \
             -n $(JOBS) --dist loadfile -q
 NOTEBOOK_DIRS := book exercises

@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 from grading_cases import assert_all_pass, assert_hint, public, results
-from rlcourse.grading import _harness, hw3
+from rlcourse.grading import _cases, _harness, hw3
 from rlcourse.grading.compare import close_in_enough_seeds, frequencies_match, means_agree_over_seeds
 from rlcourse.grading.grade import GradeOptions, grade
 from rlcourse.grading.markers import MarkerError, parse_source
@@ -553,13 +553,13 @@ def test_the_factories_build_what_the_cases_say() -> None:
 
     policy = build_args({"p": make("optimal_policy", gamma=0.9)})["p"]
     assert dp.is_greedy(policy, dp.value_iteration(GridWorld().to_mdp(0.9), tol=1e-12).q, atol=1e-9)
-    X = hw3._regression("X", "coverage", 30, seed=4, noise=0.0)
-    y = hw3._regression("y", "coverage", 30, seed=4, noise=0.0)
+    X = _cases.regression("X", "coverage", 30, seed=4, noise=0.0)
+    y = _cases.regression("y", "coverage", 30, seed=4, noise=0.0)
     np.testing.assert_allclose(X @ np.array(hw3.COVERAGE_WEIGHTS), y, atol=1e-12)
-    np.testing.assert_allclose(coverage_features(hw3._regression("x", "coverage", 30, seed=4),
-                                                 hw3._regression("x2", "coverage", 30, seed=4)), X)
+    np.testing.assert_allclose(coverage_features(_cases.regression("x", "coverage", 30, seed=4),
+                                                 _cases.regression("x2", "coverage", 30, seed=4)), X)
     with pytest.raises(ValueError, match="kind must be"):
-        hw3._regression("X", "cubic", 3, seed=0)
+        _cases.regression("X", "cubic", 3, seed=0)
 
 
 # ----------------------------------------------------------------------

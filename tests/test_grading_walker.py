@@ -13,6 +13,7 @@ import pytest
 from grading_cases import assert_all_pass, assert_hint, public, results
 from rlcourse.envs.walker import (ACTIONS, START_ANGLES, START_BASE_X, SimpleWalker, can_change_base,
                                   forward_kinematics as package_fk, is_illegal)
+from rlcourse.grading import _cases
 from rlcourse.grading import walker_project as wp
 from rlcourse.grading.grade import GradeOptions, grade
 from rlcourse.grading.markers import parse_source
@@ -139,8 +140,8 @@ def test_the_pose_tests_agree_with_the_package_on_the_degree_grid() -> None:
 
 
 def test_the_episode_simulator_agrees_with_the_environment() -> None:
-    sequences = [wp._walker_actions("random", steps=300, seed=s) for s in range(3)]
-    sequences.append(wp._walker_actions("walk", changes=3, pattern=[2, 6], steps=20))
+    sequences = [_cases.walker_actions("random", steps=300, seed=s) for s in range(3)]
+    sequences.append(_cases.walker_actions("walk", changes=3, pattern=[2, 6], steps=20))
     for actions in sequences:
         env = SimpleWalker(reward="eq13_first_time", rules="text")
         env.reset()
@@ -153,9 +154,9 @@ def test_the_episode_simulator_agrees_with_the_environment() -> None:
 
 
 def test_the_shortest_walk_reaches_each_base_change_and_matches_the_case_study() -> None:
-    first, _ = wp._path_to_base_change(360 * START_ANGLES[0] + START_ANGLES[1])
+    first, _ = _cases.path_to_base_change(360 * START_ANGLES[0] + START_ANGLES[1])
     assert len(first) == 152  # the case study's breadth-first search: "first base change after >= 152 steps"
-    actions = wp._walker_actions("walk", changes=2, pattern=[4], steps=5)
+    actions = _cases.walker_actions("walk", changes=2, pattern=[4], steps=5)
     env = SimpleWalker(rules="text")
     env.reset()
     infos = [env.step(int(a))[4] for a in actions]
@@ -326,12 +327,12 @@ def test_train_walkers_is_judged_by_what_the_walkers_do() -> None:
 def test_the_walker_actions_factory() -> None:
     assert build_args({"a": make("walker_actions", kind="repeat", pattern=[2, 6], steps=5)})["a"].tolist() == \
         [2, 6, 2, 6, 2]
-    random = wp._walker_actions("random", steps=50, seed=1)
+    random = _cases.walker_actions("random", steps=50, seed=1)
     assert random.min() >= 0 and random.max() <= 8 and len(random) == 50
     with pytest.raises(ValueError, match="kind must be"):
-        wp._walker_actions("dance")
+        _cases.walker_actions("dance")
     with pytest.raises(ValueError, match="pattern"):
-        wp._walker_actions("repeat", steps=3)
+        _cases.walker_actions("repeat", steps=3)
 
 
 # ----------------------------------------------------------------------

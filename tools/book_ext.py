@@ -8,7 +8,7 @@ with a clear message when they cannot be had, rather than producing pages
 whose math silently stays raw.
 
 2. Execution. myst-nb executes notebooks with nbclient in this process; the
-fix in :mod:`rlcourse._jupyter` keeps notebooks with Output widgets from
+fix in :mod:`rlcourse.grading._kernel` keeps notebooks with Output widgets from
 stalling for a whole cell timeout.
 """
 
@@ -38,7 +38,7 @@ def _ensure_assets(app: Sphinx, config: object = None) -> None:
 
 
 def setup(app: Sphinx) -> dict:
-    from rlcourse._jupyter import install_nbclient_stall_fix
+    from rlcourse.grading._kernel import install_nbclient_stall_fix
 
     install_nbclient_stall_fix()
     # Before Sphinx validates html_static_path (a config-inited handler at priority 800).

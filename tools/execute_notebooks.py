@@ -26,7 +26,7 @@ from nbclient import NotebookClient
 from nbclient.exceptions import CellExecutionError
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-from rlcourse._jupyter import install_nbclient_stall_fix, retry_kernel_start, stabilise_widget_ids  # noqa: E402
+from rlcourse.grading._kernel import install_nbclient_stall_fix, retry_kernel_start, stabilise_widget_ids  # noqa: E402
 
 
 def merge_streams(outputs: list) -> list:

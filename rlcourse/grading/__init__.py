@@ -12,9 +12,12 @@ Instructors use the command line (see :mod:`rlcourse.cli`)::
 
 Modules
 -------
+_cases
+    :class:`Case` and :func:`make`: test cases as data, and the factories
+    that build their inputs (numpy only; shared with the harness).
 questions
-    :class:`~rlcourse.grading.questions.Question`, :class:`Case`,
-    :func:`make`: what a graded question is; the bank, by id.
+    :class:`~rlcourse.grading.questions.Question`: what a graded question
+    is; the bank, by id.
 compare
     RL-aware comparisons (values up to the solver's guarantee, policies up
     to ties, statistics over seeds).
@@ -37,6 +40,7 @@ needs numpy only.
 from __future__ import annotations
 
 from rlcourse.grading.check import check, hidden_cases
-from rlcourse.grading.questions import Case, Make, Question, get_question, make
+from rlcourse.grading._cases import Case, Make, make
+from rlcourse.grading.questions import Question, get_question
 
 __all__ = ["Case", "Make", "Question", "check", "get_question", "hidden_cases", "make"]

@@ -7,8 +7,8 @@ Used in two ways:
 * by the grader, which injects **the source text of this file** into a cell
   of the notebook it grades (and calls :func:`run`), so that a submission
   that monkeypatches ``rlcourse.grading`` in its kernel does not change the
-  harness.  Keep this module self-contained: standard library and numpy
-  only, apart from building the inputs with the question bank.
+  harness.  Keep this module self-contained: standard library, numpy and
+  :mod:`rlcourse.grading._cases` only.
 
 The harness only *produces raw answers*: numbers and arrays, encoded as
 JSON (never pickle, so reading them cannot run code in the grader).  The
@@ -24,6 +24,11 @@ function that switches the profiler off is reported too.  This is a check
 against taking a shortcut, not a sandbox: code in the student's kernel can
 always be written to defeat checks that run in that kernel, which is why
 the grader never trusts the kernel with the comparison or the score.
+
+The inputs of a case are built with :mod:`rlcourse.grading._cases` (numpy
+only), the one module this one imports: as an ordinary import here, or as
+the private copy that the grader puts in the namespace before it runs this
+file's source.
 """
 
 import functools
@@ -32,6 +37,9 @@ import json
 import sys
 import threading
 import time
+
+if "_cases" not in globals():  # the grader provides its own copy (see grade._harness_cell)
+    from rlcourse.grading import _cases
 
 #: Arrays with more elements than this are not encoded (the answer is wrong anyway).
 MAX_ELEMENTS = 2_000_000
@@ -215,8 +223,6 @@ def call_case(answer, spec, case_spec, watch):
     Never raises, except ``KeyboardInterrupt`` (the grader's time limit),
     which stops the harness.
     """
-    from rlcourse.grading.questions import Case, build_args
-
     arity = spec["arity"]
     if spec["kind"] == "value":
         if answer is None:
@@ -225,12 +231,12 @@ def call_case(answer, spec, case_spec, watch):
     if not callable(answer):
         return {"status": "error", "error": {"type": "TypeError",
                 "message": f"{spec['function']} is a {_type_name(answer)}, not a function"}}
-    case = Case.from_json(case_spec)
+    case = _cases.Case.from_json(case_spec)
     seeds = case.seeds
     outputs, calls = [], []
     for seed in seeds if seeds is not None else [None]:
         try:
-            kwargs = build_args(case.args)
+            kwargs = _cases.build_args(case.args)
             if seed is not None:
                 kwargs[spec["seed_arg"]] = _seed_value(seed, spec.get("seed_type", "int"))
             value, hits = _watched_call(answer, kwargs, watch)
@@ -269,9 +275,6 @@ def run(user_ns, spec, path):
             out.write(json.dumps(record) + "\n")
             out.flush()
 
-        from rlcourse.grading.questions import get_question
-
-        get_question(spec["question"])  # imports the assignment module (and its input factories)
         name = spec["function"]
         if name not in user_ns:
             emit(event="missing")

@@ -6,7 +6,7 @@ For each ``SOURCE_DIR/<name>.ipynb``:
    every notebook is checked before anything is written;
 2. build the student version (solutions stubbed, hidden tests removed);
 3. execute it in a fresh kernel, as ``tools/execute_notebooks.py`` does
-   (same kernel, stall fix and retried start from :mod:`rlcourse._jupyter`,
+   (same kernel, stall fix and retried start from :mod:`rlcourse.grading._kernel`,
    no timing metadata, stable widget ids, consecutive prints to the same
    stream merged into one output, since how the kernel cuts printed text
    into messages depends on timing), so the stored outputs are what a
@@ -105,7 +105,7 @@ def execute_notebook(nb: Any, cwd: Path, *, timeout: int = 600) -> Any:
     from nbclient import NotebookClient
     from nbclient.exceptions import CellExecutionError
 
-    from rlcourse._jupyter import install_nbclient_stall_fix, retry_kernel_start, stabilise_widget_ids
+    from rlcourse.grading._kernel import install_nbclient_stall_fix, retry_kernel_start, stabilise_widget_ids
 
     install_nbclient_stall_fix()
 

@@ -23,7 +23,8 @@ import textwrap
 from collections.abc import Sequence
 from typing import Any
 
-from rlcourse.grading.questions import Case, CaseResult, format_points, get_question, run_cases, total
+from rlcourse.grading._cases import Case
+from rlcourse.grading.questions import CaseResult, format_points, get_question, run_cases, total
 
 __all__ = ["check", "format_results", "hidden_cases"]
 

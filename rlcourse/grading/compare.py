@@ -52,6 +52,7 @@ __all__ = [
     "means_agree_over_seeds",
     "num",
     "policy_up_to_ties",
+    "seed_arrays",
     "values_close",
 ]
 
@@ -442,7 +443,7 @@ def mean_close_over_seeds(truth: float, samples: Sequence[Any], *, z: float = 4.
                           f"{num(truth)} (allowed: {num(allowed)}, that is {z:g} standard errors)")
 
 
-def _seed_arrays(samples: Sequence[Any], name: str, shape: tuple[int, ...]) -> np.ndarray:
+def seed_arrays(samples: Sequence[Any], name: str, shape: tuple[int, ...]) -> np.ndarray:
     """The answers of a seeded case as one float array of shape ``(n,) + shape``, or raise :class:`Mismatch`."""
     if not isinstance(samples, (list, tuple)):
         raise Mismatch(f"{name}: expected one answer per seed; got {describe(samples)}")
@@ -509,7 +510,7 @@ def means_agree_over_seeds(reference: Any, samples: Sequence[Any], *, z: float =
     m, K = ref.shape
     shape = (K,) if np.ndim(reference) == 2 else ()
     try:
-        x = _seed_arrays(samples, name, shape).reshape(-1, K)
+        x = seed_arrays(samples, name, shape).reshape(-1, K)
     except Mismatch as err:
         return Verdict(False, str(err))
     n = x.shape[0]
@@ -560,7 +561,7 @@ def close_in_enough_seeds(truth: Any, samples: Sequence[Any], *, atol: float, mi
     """
     exact = np.asarray(truth, dtype=np.float64)
     try:
-        x = _seed_arrays(samples, name, exact.shape)
+        x = seed_arrays(samples, name, exact.shape)
     except Mismatch as err:
         return Verdict(False, str(err))
     errors = np.abs(x - exact).reshape(len(x), -1).max(axis=1, initial=0.0)

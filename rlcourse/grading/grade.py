@@ -59,7 +59,8 @@ from pathlib import Path
 from typing import Any
 
 from rlcourse.grading.markers import SourceNotebook, student_source
-from rlcourse.grading.questions import Case, CaseResult, evaluate_case, get_question
+from rlcourse.grading._cases import Case
+from rlcourse.grading.questions import CaseResult, evaluate_case, get_question
 
 __all__ = ["GradeOptions", "grade", "grade_submission", "submission_names"]
 
@@ -287,7 +288,7 @@ class KernelSession:
     """A kernel driven cell by cell through nbclient, with time and output limits."""
 
     def __init__(self, nb: Any, cwd: Path, options: GradeOptions, log_path: Path) -> None:
-        from rlcourse._jupyter import install_nbclient_stall_fix
+        from rlcourse.grading._kernel import install_nbclient_stall_fix
 
         install_nbclient_stall_fix()
         self.nb, self.cwd, self.options, self.log_path = nb, cwd, options, log_path
@@ -299,7 +300,7 @@ class KernelSession:
         self.reply = execute_reply.get("content", {})
 
     def start(self) -> None:
-        from rlcourse._jupyter import retry_kernel_start
+        from rlcourse.grading._kernel import retry_kernel_start
 
         client = _client_class()(
             self.nb,

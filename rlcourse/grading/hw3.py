@@ -85,12 +85,13 @@ from rlcourse.grading.compare import (
     means_agree_over_seeds,
     num,
     num_pair,
+    seed_arrays,
     values_close,
 )
-from rlcourse.grading.compare import _seed_arrays
-from rlcourse.grading.questions import FACTORIES, Case, Mistake, Question, make, register
+from rlcourse.grading._cases import COVERAGE_WEIGHTS, Case, make
+from rlcourse.grading.questions import Mistake, Question, register
 
-__all__ = ["QUESTIONS", "REFERENCE_RUNS", "REFERENCE_SEED"]
+__all__ = ["COVERAGE_WEIGHTS", "QUESTIONS", "REFERENCE_RUNS", "REFERENCE_SEED"]
 
 #: Runs of the reference learner behind each stochastic case.
 REFERENCE_RUNS = 30
@@ -99,76 +100,6 @@ REFERENCE_SEED = 10_000
 
 #: The 4x3 world with no start cell: episodes start in any non-terminal cell.
 EVERY_START = ["...+", ".#.-", "...."]
-
-
-# ----------------------------------------------------------------------
-# Input factories
-# ----------------------------------------------------------------------
-
-
-def _gridworld(layout: list[str] | None = None, noise: float = 0.2, reward: float = -0.04, time_limit: int = 100):
-    """A :class:`rlcourse.envs.GridWorld` with a time limit (truncation after ``time_limit`` steps)."""
-    from gymnasium.wrappers import TimeLimit
-
-    from rlcourse.envs import GridWorld
-
-    return TimeLimit(GridWorld(layout=layout, noise=noise, reward=reward), max_episode_steps=int(time_limit))
-
-
-def _optimal_policy(layout: list[str] | None = None, noise: float = 0.2, reward: float = -0.04,
-                    gamma: float = 1.0) -> np.ndarray:
-    """An optimal deterministic policy of that grid world (policy iteration)."""
-    from rlcourse import dp
-    from rlcourse.envs import GridWorld
-
-    return np.array(dp.policy_iteration(GridWorld(layout=layout, noise=noise, reward=reward).to_mdp(gamma)).policy)
-
-
-def _random_table(S: int, A: int, seed: int, scale: float = 1.0) -> np.ndarray:
-    """An (S, A) table of standard normal values, times ``scale``."""
-    return scale * np.random.default_rng(seed).standard_normal((S, A))
-
-
-#: The sparse weights behind the "coverage" data: 5 of the lecture's 10 terms.
-COVERAGE_WEIGHTS = (0.5, 0.0, -1.0, 0.0, 0.8, 0.0, 0.0, 0.6, 0.0, -0.4)
-
-
-def _regression(part: str, kind: str, n: int, seed: int, noise: float = 0.1, degree: int = 3) -> np.ndarray:
-    """One part (``"X"``, ``"y"``, or the sample points ``"x"``, ``"x2"``) of a regression data set.
-
-    ``kind="coverage"``: ``n`` points uniform in ``[-1, 1]^2``, the
-    lecture's 10-term cubic basis, targets ``X @ COVERAGE_WEIGHTS`` plus
-    noise.  ``kind="polynomial"``: ``n`` sorted points uniform in
-    ``[0, 1]``, features ``1, x, ..., x^degree``, targets ``sin(2 pi x)``
-    plus noise.  The parts of one ``(kind, n, seed, noise, degree)`` belong
-    together.
-    """
-    from rlcourse.regression import coverage_features, polynomial_features
-
-    rng = np.random.default_rng(seed)
-    if kind == "coverage":
-        x, x2 = rng.uniform(-1.0, 1.0, n), rng.uniform(-1.0, 1.0, n)
-        X = coverage_features(x, x2)
-        y = X @ np.array(COVERAGE_WEIGHTS) + noise * rng.standard_normal(n)
-    elif kind == "polynomial":
-        x = np.sort(rng.uniform(0.0, 1.0, n))
-        x2 = np.zeros(n)
-        X = polynomial_features(x, degree)
-        y = np.sin(2 * np.pi * x) + noise * rng.standard_normal(n)
-    else:
-        raise ValueError(f"kind must be 'coverage' or 'polynomial'; got {kind!r}")
-    parts = {"X": X, "y": y, "x": x, "x2": x2}
-    if part not in parts:
-        raise ValueError(f"part must be one of {sorted(parts)}; got {part!r}")
-    return parts[part]
-
-
-FACTORIES.update({
-    "gridworld": _gridworld,
-    "optimal_policy": _optimal_policy,
-    "random_table": _random_table,
-    "regression": _regression,
-})
 
 
 # ----------------------------------------------------------------------
@@ -261,10 +192,6 @@ def _reference_seeds() -> list[int]:
 
 #: The utilities of the lecture's TD example (the slide's table), in the package's state order.
 LECTURE_U = [0.29, 0.25, 0.34, 0.12, 0.39, 0.48, -1.0, 0.51, 0.64, 0.80, 1.0]
-
-
-def _td_target(v: np.ndarray, r: float, s_next: int, terminated: bool, gamma: float) -> float:
-    return r if terminated else r + gamma * v[s_next]
 
 
 def _td_expected(v, s, r, s_next, terminated, alpha, gamma, *, swap: bool = False, bootstrap: bool = False,
@@ -637,7 +564,7 @@ def _qlearning_expected(env, n_episodes, alpha, gamma, epsilon, *, mistake: str 
 
 def _qlearning_compare(args: Mapping[str, Any], expected: dict, got: Any, options: Mapping[str, Any]) -> Verdict:
     try:
-        q = _seed_arrays(got, "q", expected["shape"])
+        q = seed_arrays(got, "q", expected["shape"])
     except Mismatch as err:
         return Verdict(False, str(err))
     v = q.max(axis=2)

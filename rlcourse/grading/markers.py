@@ -237,7 +237,7 @@ def _trim(text: str) -> str:
 
 
 def _literal(node: ast.AST, fail) -> Any:
-    from rlcourse.grading.questions import Case, make
+    from rlcourse.grading._cases import Case, make
 
     if isinstance(node, ast.Constant):
         return node.value

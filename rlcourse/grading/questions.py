@@ -4,10 +4,11 @@ A question (``"hw2.value_iteration"``) is defined once, in the package, by
 
 * the **expected answer**, computed from the package's own reference
   implementation (``rlcourse.dp.value_iteration`` and friends);
-* its **public test cases**, as data: each argument is a literal (a number,
-  a list) or a :class:`Make` naming a small factory and its keyword
-  arguments (``make("russell_norvig_4x3", gamma=0.9)``), so that the same
-  inputs can be rebuilt in the student's kernel and in the grader's process;
+* its **public test cases**, as data (:class:`~rlcourse.grading._cases.Case`):
+  each argument is a literal (a number, a list) or a ``Make`` naming a small
+  factory and its keyword arguments (``make("russell_norvig_4x3", gamma=0.9)``),
+  so that the same inputs can be rebuilt in the student's kernel and in the
+  grader's process (:mod:`rlcourse.grading._cases`, shared with the harness);
 * the **comparison**, which knows what a correct answer looks like in RL
   (values up to the tolerance the solver guarantees, policies up to ties,
   statistics over seeds for learners), see :mod:`rlcourse.grading.compare`;
@@ -32,12 +33,13 @@ import json
 import math
 import time
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any, Literal
 
 import numpy as np
 
 from rlcourse.grading import _harness
+from rlcourse.grading._cases import FACTORIES, Case, Make, build_args, make
 from rlcourse.grading.compare import Verdict, decode
 
 __all__ = [
@@ -56,191 +58,8 @@ __all__ = [
 
 
 # ----------------------------------------------------------------------
-# Inputs: literals and factories
+# Mistakes, questions
 # ----------------------------------------------------------------------
-
-
-@dataclass(frozen=True)
-class Make:
-    """An input built by calling a named factory, e.g. ``Make("two_state", {"gamma": 0.5})``.
-
-    Only the name and JSON-able keyword arguments are stored, so the input
-    can be rebuilt identically in another process.  Write it with
-    :func:`make`.
-    """
-
-    factory: str
-    kwargs: Mapping[str, Any] = field(default_factory=dict)
-
-    def __repr__(self) -> str:
-        args = ", ".join(f"{k}={v!r}" for k, v in self.kwargs.items())
-        return f"make({self.factory!r}{', ' if args else ''}{args})"
-
-
-def make(factory: str, **kwargs: Any) -> Make:
-    """An input built by ``FACTORIES[factory](**kwargs)`` wherever the case runs.
-
-    Examples
-    --------
-    >>> spec = make("russell_norvig_4x3", gamma=0.9)
-    >>> spec
-    make('russell_norvig_4x3', gamma=0.9)
-    >>> build_args({"mdp": spec})["mdp"]
-    TabularMDP(n_states=11, n_actions=4, gamma=0.9, n_terminal=2)
-    """
-    if factory not in FACTORIES:
-        raise ValueError(f"unknown factory {factory!r}; known: {', '.join(sorted(FACTORIES))}")
-    _check_jsonable(kwargs, f"make({factory!r}, ...)")
-    return Make(factory, dict(kwargs))
-
-
-def _two_state(**kwargs: Any):
-    from rlcourse.examples import two_state
-
-    return two_state(**kwargs)
-
-
-def _russell_norvig_4x3(**kwargs: Any):
-    from rlcourse.examples import russell_norvig_4x3
-
-    return russell_norvig_4x3(**kwargs)
-
-
-def _random_mdp(**kwargs: Any):
-    from rlcourse.examples import random_mdp
-
-    return random_mdp(**kwargs)
-
-
-def _random_values(S: int, seed: int, scale: float = 1.0) -> np.ndarray:
-    """Standard normal values of ``S`` states, times ``scale``."""
-    return scale * np.random.default_rng(seed).standard_normal(S)
-
-
-def _random_policy(S: int, A: int, seed: int) -> np.ndarray:
-    """A deterministic policy drawn uniformly: one action index per state."""
-    return np.random.default_rng(seed).integers(A, size=S)
-
-
-#: Input factories by name.  An assignment module may add its own (HW3 adds
-#: environments and data sets); the functions import lazily so that
-#: building the bank stays cheap.
-FACTORIES: dict[str, Callable[..., Any]] = {
-    "two_state": _two_state,
-    "russell_norvig_4x3": _russell_norvig_4x3,
-    "random_mdp": _random_mdp,
-    "random_values": _random_values,
-    "random_policy": _random_policy,
-}
-
-
-def build_args(args: Mapping[str, Any]) -> dict[str, Any]:
-    """Build the call arguments of a case: factories are called, lists become arrays.
-
-    Examples
-    --------
-    >>> built = build_args({"v": [0.0, 10.0], "tol": 1e-6})
-    >>> built["v"].tolist(), built["tol"]
-    ([0.0, 10.0], 1e-06)
-    """
-    out: dict[str, Any] = {}
-    for name, spec in args.items():
-        if isinstance(spec, Make):
-            out[name] = FACTORIES[spec.factory](**spec.kwargs)
-        elif isinstance(spec, (list, tuple)):
-            out[name] = np.array(spec)
-        else:
-            out[name] = spec
-    return out
-
-
-def _check_jsonable(value: Any, where: str) -> None:
-    try:
-        json.dumps(value, allow_nan=False)
-    except (TypeError, ValueError) as err:
-        raise ValueError(f"{where}: arguments must be plain numbers, strings and lists ({err})") from None
-
-
-# ----------------------------------------------------------------------
-# Cases, mistakes, questions
-# ----------------------------------------------------------------------
-
-
-@dataclass(frozen=True)
-class Case:
-    """One test case of a question.
-
-    Parameters
-    ----------
-    name : str
-        What the case is, as the student sees it ("4x3 world, gamma = 0.9").
-    args : mapping
-        Keyword arguments of the student's function: literals or :class:`Make`.
-        Empty for questions whose answer is a value.
-    points : float
-        Points for passing the case (all or nothing).
-    hidden : bool
-        Hidden cases come from the source notebook only.
-    options : mapping
-        Passed to the question's comparison (for example ``{"atol": 1e-6}``
-        where the solver's guarantee does not give a tolerance).
-    seeds : tuple of int, optional
-        For stochastic answers: the function is called once per seed, with
-        the seed as its ``Question.seed_arg`` argument, and the comparison
-        receives the list of answers.
-    """
-
-    name: str
-    args: Mapping[str, Any] = field(default_factory=dict)
-    points: float = 1.0
-    hidden: bool = False
-    options: Mapping[str, Any] = field(default_factory=dict)
-    seeds: tuple[int, ...] | None = None
-
-    def __post_init__(self) -> None:
-        if not isinstance(self.name, str) or not self.name:
-            raise ValueError(f"a case needs a non-empty name; got {self.name!r}")
-        if not isinstance(self.points, (int, float)) or isinstance(self.points, bool) or self.points < 0:
-            raise ValueError(f"case {self.name!r}: points must be a number >= 0; got {self.points!r}")
-        for key, spec in self.args.items():
-            if not isinstance(spec, Make):
-                _check_jsonable(spec, f"case {self.name!r}, argument {key!r}")
-        _check_jsonable(dict(self.options), f"case {self.name!r}, options")
-        if self.seeds is not None:
-            object.__setattr__(self, "seeds", tuple(int(s) for s in self.seeds))
-            if not self.seeds:
-                raise ValueError(f"case {self.name!r}: seeds must not be empty")
-
-    def to_json(self) -> dict[str, Any]:
-        """A JSON-able description that :meth:`from_json` turns back into the case."""
-        args = {
-            k: {"__make__": v.factory, "kwargs": dict(v.kwargs)} if isinstance(v, Make) else v
-            for k, v in self.args.items()
-        }
-        return {
-            "name": self.name,
-            "args": args,
-            "points": self.points,
-            "hidden": self.hidden,
-            "options": dict(self.options),
-            "seeds": list(self.seeds) if self.seeds is not None else None,
-        }
-
-    @classmethod
-    def from_json(cls, data: Mapping[str, Any]) -> Case:
-        args = {
-            k: Make(v["__make__"], dict(v["kwargs"])) if isinstance(v, Mapping) and "__make__" in v else v
-            for k, v in data["args"].items()
-        }
-        seeds = data.get("seeds")
-        return cls(
-            name=data["name"],
-            args=args,
-            points=data["points"],
-            hidden=bool(data.get("hidden", False)),
-            options=dict(data.get("options", {})),
-            seeds=tuple(seeds) if seeds is not None else None,
-        )
 
 
 @dataclass(frozen=True)
@@ -531,11 +350,6 @@ def _error_hint(err: Mapping[str, Any]) -> str:
     if kind == "RecursionError":
         return "a function calls itself without end"
     return ""
-
-
-def run_public(question: Question, answer: Any) -> list[CaseResult]:
-    """Run the public cases against ``answer`` in this process (what ``check`` does)."""
-    return run_cases(question, answer, question.cases)
 
 
 def run_cases(question: Question, answer: Any, cases: Sequence[Case]) -> list[CaseResult]:

@@ -56,7 +56,8 @@ from typing import Any
 import numpy as np
 
 from rlcourse.grading.compare import Mismatch, Verdict, as_array, describe, num, num_pair, unpack
-from rlcourse.grading.questions import FACTORIES, Case, Mistake, Question, make, register
+from rlcourse.grading._cases import Case, make
+from rlcourse.grading.questions import Mistake, Question, register
 
 __all__ = ["QUESTIONS", "classify_walks"]
 
@@ -69,80 +70,6 @@ _TESTS = ("rlcourse.envs.walker.is_illegal", "rlcourse.envs.walker.can_change_ba
 _ENVIRONMENT = ("rlcourse.envs.walker.SimpleWalker.step", "rlcourse.envs.walker.SimpleWalker.reset",
                 "rlcourse.walker_study.walker_tables", "rlcourse.walker_study.greedy_walk",
                 "rlcourse.walker_study.learn_walker")
-
-
-# ----------------------------------------------------------------------
-# Input factory: action sequences
-# ----------------------------------------------------------------------
-
-
-@functools.lru_cache(maxsize=None)
-def _path_to_base_change(start: int) -> tuple[tuple[int, ...], int]:
-    """Shortest action sequence (text rules, only legal poses) from pose ``start`` to a base change.
-
-    Returns the actions and the pose after the base change.
-    """
-    from rlcourse.walker_study import walker_tables
-
-    tab = walker_tables("text", "eq13_first_time")
-    moves = tab.attempt.reshape(-1, 9)
-    parent = {start: (None, None)}
-    frontier = [start]
-    while frontier:
-        nxt = []
-        for pose in frontier:
-            for a in range(9):
-                target = int(moves[pose, a])
-                if tab.illegal[target] or target in parent:
-                    continue
-                parent[target] = (pose, a)
-                if tab.new_base[target]:
-                    actions = []
-                    node = target
-                    while parent[node][0] is not None:
-                        node, a_in = parent[node]
-                        actions.append(a_in)
-                    return tuple(reversed(actions)), int(tab.mirror[target])
-                nxt.append(target)
-        frontier = nxt
-    raise ValueError("no base change reachable")  # pragma: no cover
-
-
-def _walker_actions(kind: str, steps: int = 0, pattern: list[int] | None = None, seed: int = 0,
-                    changes: int = 1) -> np.ndarray:
-    """An action sequence for :class:`~rlcourse.envs.walker.SimpleWalker`.
-
-    ``kind="repeat"``: ``pattern`` repeated for ``steps`` actions;
-    ``kind="random"``: ``steps`` uniform actions from ``seed``;
-    ``kind="walk"``: the shortest walk (text rules) through ``changes`` base
-    changes from the start pose, then ``pattern`` repeated for ``steps``
-    more actions.
-    """
-    from rlcourse.envs.walker import START_ANGLES
-    from rlcourse.walker_study import WalkerTables
-
-    def repeated(n: int) -> list[int]:
-        if n <= 0:
-            return []
-        if not pattern:
-            raise ValueError("a pattern of actions is needed")
-        return (list(pattern) * (n // len(pattern) + 1))[:n]
-
-    if kind == "repeat":
-        return np.array(repeated(int(steps)), dtype=np.int64)
-    if kind == "random":
-        return np.random.default_rng(seed).integers(9, size=int(steps))
-    if kind == "walk":
-        actions: list[int] = []
-        pose = WalkerTables.index(*START_ANGLES)
-        for _ in range(int(changes)):
-            path, pose = _path_to_base_change(pose)
-            actions += path
-        return np.array(actions + repeated(int(steps)), dtype=np.int64)
-    raise ValueError(f"kind must be 'repeat', 'random' or 'walk'; got {kind!r}")
-
-
-FACTORIES["walker_actions"] = _walker_actions
 
 
 # ----------------------------------------------------------------------

@@ -138,7 +138,7 @@ def install_nbclient_stall_fix() -> bool:
 
 
 # -- pytest plugin ---------------------------------------------------------
-# Loaded with ``pytest -p rlcourse._jupyter`` for nbval runs (see the Makefile).
+# Loaded with ``pytest -p rlcourse.grading._kernel`` for nbval runs (see the Makefile).
 
 
 def pytest_configure(config: Any) -> None:  # pragma: no cover - exercised by make test
