@@ -4,7 +4,9 @@
 
     rlcourse assign SOURCE_DIR --out DIR
     rlcourse grade SUBMISSION.ipynb... --source SOURCE_DIR --out DIR [--jobs N]
+                   [--sandbox auto|bwrap|none|required] [--assignment NAME]
                    [--timeout-cell S] [--timeout-total S] [--memory-limit MB]
+    rlcourse grade --verify DIR [--digest SHA256]
 
 ``assign`` writes the student notebooks of the source notebooks in
 ``SOURCE_DIR`` (solutions stubbed, hidden tests removed, executed) into
@@ -12,7 +14,9 @@
 kept, and the new version is written beside it as ``<name>.new.ipynb``.
 ``grade`` grades submissions against the sources and writes
 ``DIR/<submission>/report.json``, ``results.json`` (Gradescope),
-``graded.ipynb`` and ``DIR/gradebook.csv``.  See :mod:`rlcourse.grading`.
+``graded.ipynb`` and ``DIR/gradebook.csv``, each kernel in a sandbox
+(bubblewrap) unless ``--sandbox none``; ``--verify DIR`` says which reports
+changed after grading.  See :mod:`rlcourse.grading`.
 
 Both need the ``grade`` extra: ``pip install "rlcourse[grade]"``.
 """
@@ -42,10 +46,18 @@ def _parser() -> argparse.ArgumentParser:
                        description="Grade submitted notebooks in fresh kernels against the source notebooks' "
                                    "public and hidden tests. Writes DIR/<submission>/report.json, results.json "
                                    "(Gradescope), graded.ipynb and DIR/gradebook.csv. Submissions are never modified.")
-    g.add_argument("submissions", type=Path, nargs="+", metavar="SUBMISSION", help="submitted notebooks (.ipynb)")
-    g.add_argument("--source", type=Path, required=True, metavar="SOURCE_DIR",
+    g.add_argument("submissions", type=Path, nargs="*", metavar="SUBMISSION", help="submitted notebooks (.ipynb)")
+    g.add_argument("--source", type=Path, metavar="SOURCE_DIR",
                    help="folder of the source notebooks (hidden tests are read from there)")
-    g.add_argument("--out", type=Path, required=True, metavar="DIR", help="folder for the reports")
+    g.add_argument("--out", type=Path, metavar="DIR", help="folder for the reports")
+    g.add_argument("--sandbox", choices=("auto", "bwrap", "none", "required"), default="auto",
+                   help="run each kernel in a bubblewrap sandbox: auto (where bwrap works, else without, with a "
+                        "warning), bwrap or required (refuse without), none (default: auto)")
+    g.add_argument("--assignment", metavar="NAME",
+                   help="grade only this assignment (a source notebook's name); refuse other notebooks")
+    g.add_argument("--verify", type=Path, metavar="DIR",
+                   help="check an output folder: which reports changed after grading (no grading)")
+    g.add_argument("--digest", metavar="SHA256", help="with --verify: the gradebook's SHA-256 the grader printed")
     g.add_argument("--jobs", type=int, default=1, metavar="N", help="submissions graded in parallel (1)")
     g.add_argument("--timeout-cell", type=float, default=60.0, metavar="S", help="seconds per cell (60)")
     g.add_argument("--timeout-total", type=float, default=600.0, metavar="S", help="seconds per submission (600)")
@@ -57,7 +69,19 @@ def _parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``rlcourse`` console script; returns the exit status."""
-    args = _parser().parse_args(argv)
+    parser = _parser()
+    args = parser.parse_args(argv)
+    if args.command == "grade" and args.verify is not None:
+        from rlcourse.grading.report import verify
+
+        problems = verify(args.verify, args.digest)
+        for line in problems:
+            print(f"changed: {line}")
+        print(f"{args.verify}: {'nothing changed since grading' if not problems else f'{len(problems)} problem(s)'}"
+              + ("" if args.digest or problems else " (the gradebook itself is checked with --digest)"))
+        return 1 if problems else 0
+    if args.command == "grade" and (not args.submissions or args.source is None or args.out is None):
+        parser.error("grade needs SUBMISSION..., --source and --out (or --verify DIR)")
     try:
         import nbclient  # noqa: F401
         import nbformat  # noqa: F401
@@ -65,6 +89,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"rlcourse {args.command} needs nbformat, nbclient and ipykernel ({err.name} is missing): "
               'pip install "rlcourse[grade]"', file=sys.stderr)
         return 2
+    from rlcourse.grading._sandbox import SandboxUnavailable
     from rlcourse.grading.markers import MarkerError
 
     try:
@@ -76,12 +101,12 @@ def main(argv: list[str] | None = None) -> int:
         from rlcourse.grading.grade import GradeOptions, grade
 
         options = GradeOptions(timeout_cell=args.timeout_cell, timeout_total=args.timeout_total,
-                               memory_limit_mb=args.memory_limit)
+                               memory_limit_mb=args.memory_limit, sandbox=args.sandbox, assignment=args.assignment)
         reports = grade(args.submissions, args.source, args.out, jobs=args.jobs, options=options,
                         progress=not args.no_progress)
         print(f"reports in {args.out}; gradebook: {args.out / 'gradebook.csv'}")
         return 1 if any(r["status"] == "failed" for r in reports) else 0
-    except (MarkerError, FileNotFoundError, ValueError, RuntimeError) as err:
+    except (MarkerError, FileNotFoundError, ValueError, RuntimeError, SandboxUnavailable) as err:
         print(f"rlcourse {args.command}: {err}", file=sys.stderr)
         return 2
 

@@ -25,7 +25,7 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["COVERAGE_WEIGHTS", "FACTORIES", "Case", "Make", "build_args", "check_jsonable", "make"]
+__all__ = ["COVERAGE_WEIGHTS", "FACTORIES", "Case", "Make", "args_from_json", "build_args", "check_jsonable", "make"]
 
 
 # ----------------------------------------------------------------------
@@ -261,6 +261,12 @@ def build_args(args: Mapping[str, Any]) -> dict[str, Any]:
     return out
 
 
+def args_from_json(args: Mapping[str, Any]) -> dict[str, Any]:
+    """The arguments of a case from their JSON form (:meth:`Case.to_json`): factories become :class:`Make`."""
+    return {k: Make(v["__make__"], dict(v["kwargs"])) if isinstance(v, Mapping) and "__make__" in v else v
+            for k, v in args.items()}
+
+
 def check_jsonable(value: Any, where: str) -> None:
     """Raise ValueError (naming ``where``) unless ``value`` is plain JSON data."""
     try:
@@ -321,6 +327,16 @@ class Case:
             if not self.seeds:
                 raise ValueError(f"case {self.name!r}: seeds must not be empty")
 
+    def call_json(self) -> dict[str, Any]:
+        """What the harness needs to call the function: the arguments and the seeds (no name, points or options).
+
+        The options stay with the grader: they may hold what a hidden case
+        expects (a multiple-choice answer), which never goes into the
+        graded kernel.
+        """
+        full = self.to_json()
+        return {"args": full["args"], "seeds": full["seeds"]}
+
     def to_json(self) -> dict[str, Any]:
         """A JSON-able description that :meth:`from_json` turns back into the case."""
         args = {
@@ -339,10 +355,7 @@ class Case:
     @classmethod
     def from_json(cls, data: Mapping[str, Any]) -> Case:
         """The case that :meth:`to_json` described."""
-        args = {
-            k: Make(v["__make__"], dict(v["kwargs"])) if isinstance(v, Mapping) and "__make__" in v else v
-            for k, v in data["args"].items()
-        }
+        args = args_from_json(data["args"])
         seeds = data.get("seeds")
         return cls(
             name=data["name"],

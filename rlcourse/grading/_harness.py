@@ -179,29 +179,59 @@ def inspect_answer(answer, watch, kind):
     return hits
 
 
-def _watched_call(func, kwargs, watch):
-    """Call ``func(**kwargs)`` while recording calls of the forbidden code objects."""
+class ReferenceCalled(BaseException):
+    """Raised by the call watch at the first call of a forbidden function: the call stops there.
+
+    A ``BaseException``, so that the student's ``except Exception`` does
+    not swallow it; stopping at once also keeps the reference's progress
+    bars and its running time out of the feedback.
+    """
+
+
+class CaseTimeout(BaseException):
+    """Raised by the case's time limit (``check`` in the student's own notebook)."""
+
+
+def _watched_call(func, kwargs, watch, guard=None):
+    """Call ``func(**kwargs)`` while recording calls of the forbidden code objects.
+
+    Returns the value (None when the watch stopped the call), the names of
+    the forbidden functions called, and what the call started that the
+    watch cannot follow (from the kernel's audit hook, through ``guard``).
+    """
     codes = watch["codes"]
     hits = []
 
     def profiler(frame, event, arg):
         if event == "call":
             name = codes.get(id(frame.f_code))
-            if name is not None and name not in hits:
-                hits.append(name)
+            if name is not None:
+                if name not in hits:
+                    hits.append(name)
+                raise ReferenceCalled(name)
 
     previous = sys.getprofile()
+    escaped = []
+    value = None
     sys.setprofile(profiler)
     threading.setprofile(profiler)
     try:
-        value = func(**kwargs)
+        if guard is None:
+            value = func(**kwargs)
+        else:
+            with guard:
+                value = func(**kwargs)
+            escaped = guard.escaped()
+    except ReferenceCalled:
+        pass
     finally:
-        intact = sys.getprofile() is profiler
+        threads_hook = threading.getprofile() if hasattr(threading, "getprofile") else threading._profile_hook
+        intact = sys.getprofile() is profiler and threads_hook is profiler
         sys.setprofile(previous)
         threading.setprofile(None)
-        if not intact:
+        if not intact and not hits:
             hits.append("sys.setprofile: the answer switched the grader's call watch off")
-    return value, hits
+    return value, hits, escaped
 
 
 def _error(exc):
@@ -217,11 +247,47 @@ def _seed_value(seed, seed_type):
     return seed
 
 
-def call_case(answer, spec, case_spec, watch):
+class _TimeLimit:
+    """Raise :class:`CaseTimeout` in the main thread after ``seconds`` (no limit elsewhere or for None)."""
+
+    def __init__(self, seconds):
+        self.seconds = seconds
+        self.armed = False
+
+    def __enter__(self):
+        import signal
+
+        if not self.seconds or threading.current_thread() is not threading.main_thread() \
+                or not hasattr(signal, "setitimer"):
+            return self
+
+        def expire(signum, frame):
+            raise CaseTimeout()
+
+        self.previous = signal.signal(signal.SIGALRM, expire)
+        self.timer = signal.setitimer(signal.ITIMER_REAL, float(self.seconds))
+        self.armed = True
+        return self
+
+    def __exit__(self, *exc):
+        if self.armed:
+            import signal
+
+            signal.setitimer(signal.ITIMER_REAL, 0)
+            signal.signal(signal.SIGALRM, self.previous)
+        return False
+
+
+def call_case(answer, spec, case_spec, watch, guard=None, timeout=None):
     """Run one case against the answer; a record with the encoded output or the error.
 
-    Never raises, except ``KeyboardInterrupt`` (the grader's time limit),
-    which stops the harness.
+    ``case_spec`` is :meth:`rlcourse.grading._cases.Case.call_json` (the
+    arguments and seeds).  Never raises, except ``KeyboardInterrupt`` (the
+    grader's time limit), which stops the harness.  With ``timeout`` (in
+    seconds; the student's own ``check``), a case that runs longer is
+    stopped and recorded as ``"timeout"``.  A call that starts a process,
+    or a thread outside :mod:`threading`, is recorded as ``"unwatched"``:
+    what runs there is beyond the call watch.
     """
     arity = spec["arity"]
     if spec["kind"] == "value":
@@ -231,50 +297,55 @@ def call_case(answer, spec, case_spec, watch):
     if not callable(answer):
         return {"status": "error", "error": {"type": "TypeError",
                 "message": f"{spec['function']} is a {_type_name(answer)}, not a function"}}
-    case = _cases.Case.from_json(case_spec)
-    seeds = case.seeds
-    outputs, calls = [], []
-    for seed in seeds if seeds is not None else [None]:
-        try:
-            kwargs = _cases.build_args(case.args)
-            if seed is not None:
-                kwargs[spec["seed_arg"]] = _seed_value(seed, spec.get("seed_type", "int"))
-            value, hits = _watched_call(answer, kwargs, watch)
-            output = encode(value, arity)
-        except NotImplementedError:
-            return {"status": "not_attempted"}
-        except KeyboardInterrupt:
-            raise
-        except SystemExit as exc:
-            return {"status": "error", "error": {"type": "SystemExit",
-                    "message": f"the function called sys.exit({_short(exc.code) if exc.code is not None else ''})"}}
-        except BaseException as exc:
-            return {"status": "error", "error": _error(exc)}
-        calls.extend(h for h in hits if h not in calls)
-        outputs.append(output)
-    record = {"status": "ok", "output": outputs[0] if seeds is None else {"kind": "list", "items": outputs}}
+    args = _cases.args_from_json(case_spec["args"])
+    seeds = case_spec.get("seeds")
+    outputs, calls, escapes = [], [], []
+    with _TimeLimit(timeout):
+        for seed in seeds if seeds is not None else [None]:
+            try:
+                kwargs = _cases.build_args(args)
+                if seed is not None:
+                    kwargs[spec["seed_arg"]] = _seed_value(seed, spec.get("seed_type", "int"))
+                value, hits, escaped = _watched_call(answer, kwargs, watch, guard)
+                output = encode(value, arity)
+            except NotImplementedError:
+                return {"status": "not_attempted"}
+            except CaseTimeout:
+                return {"status": "timeout", "limit": timeout}
+            except KeyboardInterrupt:
+                raise
+            except SystemExit as exc:
+                return {"status": "error", "error": {"type": "SystemExit",
+                        "message": f"the function called sys.exit({_short(exc.code) if exc.code is not None else ''})"}}
+            except BaseException as exc:
+                return {"status": "error", "error": _error(exc)}
+            calls.extend(h for h in hits if h not in calls)
+            escapes.extend(e for e in escaped if e not in escapes)
+            if calls:
+                break  # no need to run the other seeds: the case scores 0
+            outputs.append(output)
     if calls:
-        record["reference_calls"] = calls
+        return {"status": "ok", "reference_calls": calls}
+    record = {"status": "ok", "output": outputs[0] if seeds is None else {"kind": "list", "items": outputs}}
+    if escapes:
+        record = {"status": "unwatched", "escaped": escapes}
     return record
 
 
-def run(user_ns, spec, path):
-    """The grader's entry point: run every case of ``spec`` and append JSON lines to ``path``.
+def run(user_ns, spec, emit, guard=None):
+    """The grader's entry point: run every case of ``spec``, reporting with ``emit(**record)``.
 
-    Lines: ``{"event": "missing"}`` when the function is not defined,
-    ``{"event": "inspect", "reference": [...]}``, then per case
-    ``{"event": "start", "case": i}`` and ``{"event": "result", "case": i,
-    "record": {...}}``.  A case with a start and no result crashed the
+    Called by the kernel's audit hook (:mod:`rlcourse.grading._audit`), which
+    writes the records to the grader's channel.  Records: ``{"event":
+    "missing"}`` when the function is not defined, ``{"event": "inspect",
+    "reference": [...]}``, then per case ``{"event": "start", "case": i}``
+    and ``{"event": "result", "case": i, "record": {...}}``, and last
+    ``{"event": "end"}``.  A case with a start and no result crashed the
     kernel or hit the time limit.
     """
     if isinstance(spec, str):
         spec = json.loads(spec)
-    with open(path, "a", encoding="utf-8") as out:
-
-        def emit(**record):
-            out.write(json.dumps(record) + "\n")
-            out.flush()
-
+    try:
         name = spec["function"]
         if name not in user_ns:
             emit(event="missing")
@@ -289,7 +360,7 @@ def run(user_ns, spec, path):
             emit(event="start", case=i)
             start = time.perf_counter()
             try:
-                record = call_case(answer, spec, case_spec, watch)
+                record = call_case(answer, spec, case_spec, watch, guard)
             except KeyboardInterrupt:
                 record = {"status": "error", "error": {"type": "KeyboardInterrupt",
                           "message": "stopped by the grader's time limit"}}
@@ -298,3 +369,5 @@ def run(user_ns, spec, path):
                 raise
             record["seconds"] = time.perf_counter() - start
             emit(event="result", case=i, record=record)
+    finally:
+        emit(event="end")

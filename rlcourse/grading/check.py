@@ -10,7 +10,10 @@ a known mistake.  It ends with
 
 and never claims that *all* tests passed: the grader also runs hidden cases.
 ``check`` never raises, so a notebook with a broken answer keeps running,
-and its output is deterministic (rounded numbers, no timings).
+and its output is deterministic (rounded numbers, no timings).  Its first
+line (the question) is printed before the cases run, and each case runs
+under a time limit (:data:`TIME_LIMIT` seconds), so that an answer that
+never returns is stopped and named instead of hanging the notebook.
 
 The score a student gets is not computed here: ``rlcourse grade`` runs the
 cases again, with the hidden ones, and compares the answers in its own
@@ -29,6 +32,8 @@ from rlcourse.grading.questions import CaseResult, format_points, get_question, 
 __all__ = ["check", "format_results", "hidden_cases"]
 
 WIDTH = 92
+#: Seconds each public case may run in ``check``.
+TIME_LIMIT = 30.0
 
 
 def _points(x: float, of: float) -> str:
@@ -67,12 +72,13 @@ def format_results(results: Sequence[CaseResult]) -> list[str]:
     return lines
 
 
-def _run(question_id: str, answer: Any, cases: Sequence[Case] | None) -> tuple[Any, list[CaseResult]]:
+def _run(question_id: str, answer: Any, cases: Sequence[Case] | None,
+         time_limit: float | None = None) -> tuple[Any, list[CaseResult]]:
     question = get_question(question_id)
-    return question, run_cases(question, answer, question.cases if cases is None else cases)
+    return question, run_cases(question, answer, question.cases if cases is None else cases, time_limit=time_limit)
 
 
-def check(question_id: str, answer: Any) -> None:
+def check(question_id: str, answer: Any, *, time_limit: float | None = TIME_LIMIT) -> None:
     """Run the public tests of a question and print the results.
 
     Parameters
@@ -82,6 +88,8 @@ def check(question_id: str, answer: Any) -> None:
     answer : callable or value
         Your function (or, for a multiple-choice or numeric question, your
         answer).
+    time_limit : float, optional
+        Seconds each case may run before it is stopped (None: no limit).
 
     Examples
     --------
@@ -93,11 +101,16 @@ def check(question_id: str, answer: Any) -> None:
     public tests passed: 0/4 cases (0/4 points). Hidden tests run when your work is graded.
     """
     try:
-        question, results = _run(question_id, answer, None)
+        question = get_question(question_id)
     except Exception as err:  # check must never stop the notebook
         print(f"{question_id}: the check could not run ({type(err).__name__}: {err})")
         return
-    print(f"{question.id}: {question.title}")
+    print(f"{question.id}: {question.title}", flush=True)
+    try:
+        question, results = _run(question_id, answer, None, time_limit)
+    except Exception as err:
+        print(f"  the check could not run ({type(err).__name__}: {err})")
+        return
     for line in format_results(results):
         print(line)
     scored, possible = total(results)

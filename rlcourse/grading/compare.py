@@ -62,10 +62,11 @@ SHOW = 3
 
 @dataclass(frozen=True)
 class Verdict:
-    """Whether an answer is correct, and what to tell the student."""
+    """Whether an answer is correct, what to tell the student, and (optionally) a hint."""
 
     passed: bool
     message: str = ""
+    hint: str = ""
 
 
 class Mismatch(Exception):
@@ -579,7 +580,9 @@ def frequencies_match(probabilities: Any, samples: Sequence[Any], *, z: float = 
                       labels: Sequence[Hashable] | None = None) -> Verdict:
     r"""A random choice whose frequencies over many seeds match its probabilities.
 
-    Each sample must be an index in ``0 .. K-1``.  With ``n`` samples, the
+    Each sample must be an integer index in ``0 .. K-1`` (an ``int`` or a
+    numpy integer: a float, even ``1.0``, is refused, as it is most likely a
+    value of ``Q`` returned in place of an action).  With ``n`` samples, the
     frequency ``f_k`` of index ``k`` passes when ``|f_k - p_k| \le z
     \sqrt{p_k (1 - p_k) / n}``: a binomial test per index (an index of
     probability 0 or 1 must have frequency exactly 0 or 1).
@@ -601,9 +604,12 @@ def frequencies_match(probabilities: Any, samples: Sequence[Any], *, z: float = 
     for i, x in enumerate(samples):
         if isinstance(x, np.ndarray) and x.ndim == 0:
             x = x[()]
-        ok = isinstance(x, (int, np.integer)) and not isinstance(x, (bool, np.bool_)) or \
-            isinstance(x, (float, np.floating)) and float(x).is_integer()
-        if not ok:
+        if isinstance(x, (float, np.floating)):
+            return Verdict(False, f"{name} should be an integer index in 0..{K - 1}; call {i + 1} returned "
+                                  f"{describe(x)}, a float",
+                           hint=f"return the index of the action (an int, as np.argmax or rng.integers give), "
+                                f"not its value: a float such as {num(x)} looks like a value Q(s, a)")
+        if not isinstance(x, (int, np.integer)) or isinstance(x, (bool, np.bool_)):
             return Verdict(False, f"{name} should be an integer index in 0..{K - 1}; call {i + 1} returned {describe(x)}")
         if not 0 <= int(x) < K:
             return Verdict(False, f"{name} should be an index in 0..{K - 1}; call {i + 1} returned {int(x)}")

@@ -1,9 +1,12 @@
-"""``rlcourse grade``: grade submitted notebooks in fresh kernels, in parallel, robustly.
+"""``rlcourse grade``: grade submitted notebooks in fresh, sandboxed kernels, in parallel, robustly.
 
 For each submission (a notebook):
 
 1. **Identify** its assignment from the metadata ``rlcourse assign`` wrote
-   (``metadata.rlcourse.assignment``), falling back to the file name.
+   (``metadata.rlcourse.assignment``) and its file name.  When the two
+   disagree (a HW2 notebook renamed ``hw3_rl.ipynb``) it is graded as
+   nothing and flagged; with ``assignment=`` (``--assignment NAME``) every
+   submission that is not that assignment is refused.
 2. **Rebuild** the notebook to run from the *source* notebook's structure:
    the student's solution cells (matched by their ``rlcourse`` id), the
    student's own extra cells (kept after the cell they followed), and the
@@ -11,44 +14,56 @@ For each submission (a notebook):
    (pictures) are not run, as they would only call a broken function
    again.  An edited or deleted check or setup cell gains nothing and is
    flagged; duplicated, moved, retyped or unknown cells are flagged, never
-   fatal.  The student's file is never modified: the grader works on a copy
-   in a temporary folder.
+   fatal.  Messages name the student's cells by their position in the
+   student's notebook and their id.  The student's file is never modified:
+   the grader works on a copy in a temporary folder.
 3. **Execute** it cell by cell in a fresh kernel, with a per-cell and a
-   total time limit.  The first cell, injected by the grader, sets a memory
-   limit (``RLIMIT_AS``, soft and hard) and nothing else.  A cell that runs
-   too long is interrupted (the kernel is restarted if the interrupt does
-   not stop it); a kernel that dies (``os._exit``, a crash, memory) is
-   restarted and the cells that ran before are replayed; the remaining
-   questions are then graded as usual, those whose code could not run
-   score 0 with the reason.
-4. **Test.**  In place of each check cell, an injected harness cell (the
-   source of :mod:`rlcourse.grading._harness`) calls the student's function
-   on the public and hidden cases and appends the *raw answers* (JSON) to a
-   file in the grader's temporary folder.  The comparison with the expected
+   total time limit, in the sandbox (:mod:`rlcourse.grading._sandbox`:
+   bubblewrap, no network, the source and output folders invisible, every
+   process killed at the end) unless ``sandbox="none"``.  The kernel is
+   started by :mod:`rlcourse.grading._launch`: memory, CPU, file-size and
+   process limits, and an audit hook (:mod:`rlcourse.grading._audit`)
+   installed before any student code, which flags what graded code has no
+   reason to do (reading other files, ``/proc``, starting processes or
+   threads, the network, loading the reference through ``importlib``, ...).
+   A cell that runs too long is interrupted (the kernel is restarted if the
+   interrupt does not stop it); a kernel that dies (``os._exit``, a crash,
+   memory) is restarted and the cells that ran before are replayed; the
+   remaining questions are then graded as usual, those whose code could not
+   run score 0 with the reason.  Truncated output and restarts are flags.
+4. **Test.**  In place of each check cell, an injected cell asks the
+   kernel's hook to run the harness (:mod:`rlcourse.grading._harness`, a
+   private copy loaded before the student's code): it calls the student's
+   function on the public and hidden cases and sends the *raw answers*
+   (JSON) through the grader's channel.  The comparison with the expected
    answers, computed from the package's reference implementation, happens
-   afterwards **in the grader's process** (:func:`rlcourse.grading.
-   questions.evaluate_case`): redefining ``check``, monkeypatching
-   ``rlcourse.grading`` in the kernel or printing "passed" changes nothing.
-   A function that is, wraps or calls the package's reference scores 0 for
-   that question and is flagged.
-5. **Report** (:mod:`rlcourse.grading.report`): ``OUT/<name>/report.json``,
-   ``OUT/<name>/results.json`` (Gradescope), ``OUT/<name>/graded.ipynb`` (the
-   executed copy, long outputs truncated) and ``OUT/gradebook.csv``.
+   afterwards **in the grader's process**
+   (:func:`rlcourse.grading.questions.evaluate_case`): redefining
+   ``check``, monkeypatching ``rlcourse.grading`` in the kernel or printing
+   "passed" changes nothing.  A function that is, wraps or calls the
+   package's reference scores 0 for that question and is flagged; so does
+   a case during which it started a process or a raw thread.
+5. **Report** (:mod:`rlcourse.grading.report`), written by the grader's
+   main process only, each file atomically: ``OUT/<name>/report.json``,
+   ``OUT/<name>/results.json`` (Gradescope), ``OUT/<name>/graded.ipynb``
+   (the executed copy, long outputs truncated) and ``OUT/gradebook.csv``,
+   which holds the SHA-256 of every report (``rlcourse grade --verify OUT``
+   says which changed after grading).
 
 Submissions are graded in parallel with a process pool (``jobs``); each has
 its own kernel, and a submission that breaks anything only loses its own
-points.  This is not a security sandbox: a submission runs with the
-grader's user rights (file system, network), so grade untrusted work inside
-a container or a throw-away account.
+points.
 """
 
 from __future__ import annotations
 
 import ast
 import copy
+import dataclasses
+import hashlib
 import json
 import logging
-import math
+import os
 import re
 import shutil
 import tempfile
@@ -58,18 +73,17 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
-from rlcourse.grading.markers import SourceNotebook, student_source
+from rlcourse.grading import _sandbox
 from rlcourse.grading._cases import Case
-from rlcourse.grading.questions import CaseResult, evaluate_case, get_question
+from rlcourse.grading._session import INJECTED, CellRun, KernelLaunch, KernelSession, survivors
+from rlcourse.grading.markers import SourceNotebook, student_source
+from rlcourse.grading.questions import CaseResult, evaluate_case, get_question, settle_hints
 
-__all__ = ["GradeOptions", "grade", "grade_submission", "submission_names"]
+__all__ = ["GradeOptions", "grade", "grade_submission", "submission_names", "verify"]
 
 _log = logging.getLogger("rlcourse.grading.kernel")
 _log.addHandler(logging.NullHandler())
 _log.propagate = False
-
-HARNESS_FILE = Path(__file__).with_name("_harness.py")
-INJECTED = "# rlcourse grader"
 
 
 @dataclass(frozen=True)
@@ -93,6 +107,17 @@ class GradeOptions:
         Seconds to wait after interrupting a cell before restarting the kernel.
     max_restarts : int
         Kernel restarts allowed per submission before grading stops.
+    sandbox : {"auto", "bwrap", "none", "required"}
+        See :mod:`rlcourse.grading._sandbox`.
+    file_limit_mb : int
+        Largest file the kernel may write (``RLIMIT_FSIZE``), in MiB.
+    max_processes : int
+        Processes and threads the kernel's user may run in the sandbox
+        (``RLIMIT_NPROC``; not enforced when the grader runs as root).
+    assignment : str, optional
+        The assignment every submission must be (its source notebook's
+        name); others are refused.  Without it, each submission's metadata
+        and file name say which it is.
     """
 
     timeout_cell: float = 60.0
@@ -101,8 +126,17 @@ class GradeOptions:
     output_limit: int = 100_000
     interrupt_grace: float = 5.0
     max_restarts: int = 4
+    sandbox: str = "auto"
+    file_limit_mb: int = 256
+    max_processes: int = 256
+    assignment: str | None = None
 
     def __post_init__(self) -> None:
+        if self.sandbox not in _sandbox.MODES:
+            raise ValueError(f"sandbox must be one of {', '.join(_sandbox.MODES)}; got {self.sandbox!r}")
+        if self.file_limit_mb < 1 or self.max_processes < 16:
+            raise ValueError(f"file_limit_mb must be >= 1 and max_processes >= 16; got {self.file_limit_mb}, "
+                             f"{self.max_processes}")
         for name in ("timeout_cell", "timeout_total", "interrupt_grace"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"{name} must be positive; got {getattr(self, name)!r}")
@@ -126,6 +160,20 @@ class Item:
     cell_id: str | None = None
     question: str | None = None
     cell_type: str = "code"
+    position: int | None = None  # 1-based position of the student's cell in their notebook
+    nb_id: str | None = None  # the student's cell's notebook id (for cells without an rlcourse id)
+
+    def where(self) -> str:
+        """The cell, as the student finds it in their notebook."""
+        if self.role == "harness":
+            return f"the tests of {self.question}"
+        if self.role == "preamble":
+            return "the grader's first cell"
+        name = self.cell_id or self.nb_id
+        label = f" (id {name!r})" if name else ""
+        if self.position is None:
+            return f"the {self.role} cell{label} (the grader's copy; it is not in the notebook)"
+        return f"cell {self.position} of the notebook{label}"
 
 
 def _text(cell: Any) -> str:
@@ -149,7 +197,9 @@ def rebuild(source: SourceNotebook, submission: Any) -> tuple[list[Item], list[s
     order: list[str] = []
     anchor: str | None = None
     added = 0
-    for cell in submission.get("cells", []):
+    position: dict[int, int] = {}
+    for number, cell in enumerate(submission.get("cells", []), start=1):
+        position[id(cell)] = number
         cid = _cell_id(cell)
         if cid in known:
             by_id.setdefault(cid, []).append(cell)
@@ -171,10 +221,14 @@ def rebuild(source: SourceNotebook, submission: Any) -> tuple[list[Item], list[s
     items: list[Item] = []
     written: dict[str, str] = {}
 
+    def where(cell: Any) -> dict[str, Any]:
+        nb_id = cell.get("id")
+        return {"position": position.get(id(cell)), "nb_id": nb_id if isinstance(nb_id, str) else None}
+
     def add_extras(key: str | None) -> None:
         for cell in extras.get(key, []):
             if cell.get("cell_type") == "code":
-                items.append(Item("student", _text(cell)))
+                items.append(Item("student", _text(cell), **where(cell)))
 
     add_extras(None)
     for src in source.cells:
@@ -191,10 +245,11 @@ def rebuild(source: SourceNotebook, submission: Any) -> tuple[list[Item], list[s
                     flags.append(f"{src.kind} cell {src.id!r} deleted (the grader used its own copy)")
                 elif any(_text(c).strip() != given.strip() or c.get("cell_type") != "code" for c in subs):
                     flags.append(f"{src.kind} cell {src.id!r} edited (the grader used its own copy)")
+            copy_at = where(subs[0]) if subs else {}
             if src.kind == "check":
-                items.append(Item("harness", "", src.id, src.question))
+                items.append(Item("harness", "", src.id, src.question, **copy_at))
             elif src.kind == "setup":
-                items.append(Item("setup", given, src.id))
+                items.append(Item("setup", given, src.id, **copy_at))
             # demo cells (pictures, explorations) are not run: they would only call the
             # student's functions again, multiplying the cost of a broken one
         elif src.kind == "solution":
@@ -204,14 +259,15 @@ def rebuild(source: SourceNotebook, submission: Any) -> tuple[list[Item], list[s
                 if cell.get("cell_type") != "code":
                     flags.append(f"solution cell {src.id!r} changed from code to {cell.get('cell_type')} (not run)")
                 else:
-                    items.append(Item("solution", _text(cell), src.id))
+                    items.append(Item("solution", _text(cell), src.id, **where(cell)))
         elif src.kind == "written":
             if not subs:
                 flags.append(f"written answer {src.id!r} deleted")
             if any(c.get("cell_type") != "markdown" for c in subs):
                 flags.append(f"written answer {src.id!r} changed from markdown to code (its text is reported as is)")
             written[src.id] = "\n\n".join(_text(c) for c in subs)
-            items.append(Item("written", written[src.id], src.id, cell_type="markdown"))
+            items.append(Item("written", written[src.id], src.id, cell_type="markdown",
+                              **(where(subs[0]) if subs else {})))
         add_extras(src.id)
     return items, flags, notes, written
 
@@ -271,199 +327,18 @@ def scan(items: Sequence[Item], forbidden: dict[str, list[str]]) -> list[str]:
 
 
 # ----------------------------------------------------------------------
-# Running cells
-# ----------------------------------------------------------------------
-
-
-@dataclass
-class CellRun:
-    status: str  # ok | error | timeout | dead | skipped
-    seconds: float = 0.0
-    error: str = ""
-    restarted: bool = False
-    truncated: bool = False
-
-
-class KernelSession:
-    """A kernel driven cell by cell through nbclient, with time and output limits."""
-
-    def __init__(self, nb: Any, cwd: Path, options: GradeOptions, log_path: Path) -> None:
-        from rlcourse.grading._kernel import install_nbclient_stall_fix
-
-        install_nbclient_stall_fix()
-        self.nb, self.cwd, self.options, self.log_path = nb, cwd, options, log_path
-        self.client: Any = None
-        self.restarts = 0
-        self.reply: dict | None = None
-
-    def _executed(self, cell: Any, cell_index: int, execute_reply: dict) -> None:
-        self.reply = execute_reply.get("content", {})
-
-    def start(self) -> None:
-        from rlcourse.grading._kernel import retry_kernel_start
-
-        client = _client_class()(
-            self.nb,
-            timeout=int(math.ceil(self.options.timeout_cell)),
-            kernel_name="python3",
-            resources={"metadata": {"path": str(self.cwd)}},
-            allow_errors=True,
-            record_timing=False,
-            shutdown_kernel="immediate",
-            interrupt_on_timeout=False,
-            log=_log,
-        )
-        client.output_limit = self.options.output_limit
-        client.on_cell_executed = self._executed
-
-        def boot() -> None:
-            with open(self.log_path, "ab") as log:
-                client.km = client.create_kernel_manager()
-                client.start_new_kernel(stdout=log, stderr=log)
-                client.start_new_kernel_client()
-
-        retry_kernel_start(boot)()
-        self.client = client
-
-    def close(self) -> None:
-        if self.client is not None:
-            try:
-                self.client._cleanup_kernel()
-            except Exception:  # the kernel may be gone already
-                pass
-            self.client = None
-
-    def restart(self) -> None:
-        self.restarts += 1
-        self.close()
-        self.start()
-
-    def run(self, index: int, timeout: float) -> CellRun:
-        """Execute cell ``index`` of the notebook; never raises for the submission's faults."""
-        from jupyter_core.utils import run_sync
-        from nbclient.exceptions import CellTimeoutError, DeadKernelError
-
-        client = self.client
-        cell = self.nb.cells[index]
-        client.timeout = max(1, int(math.ceil(timeout)))
-        client.reset_output_count(index)
-        self.reply = None
-        start = time.perf_counter()
-        try:
-            client.execute_cell(cell, index)
-        except CellTimeoutError:
-            run = CellRun("timeout", error=f"did not finish within {client.timeout} s")
-            try:
-                run_sync(client.km.interrupt_kernel)()
-                stopped = run_sync(self._wait_for_reply)(self.options.interrupt_grace)
-            except Exception:
-                stopped = False
-            if not stopped:
-                self.restart()
-                run.restarted = True
-        except DeadKernelError:
-            run = CellRun("dead", error="the kernel died", restarted=True)
-            self.restart()
-        except Exception as err:  # the connection to the kernel broke some other way: start afresh
-            run = CellRun("dead", error=f"the kernel stopped answering ({type(err).__name__})", restarted=True)
-            self.restart()
-        else:
-            reply = self.reply or {}
-            if reply.get("status") == "error":
-                run = CellRun("error", error=f"{reply.get('ename', '?')}: {reply.get('evalue', '')}"[:300])
-            else:
-                run = CellRun("ok")
-        run.seconds = time.perf_counter() - start
-        run.truncated = index in client.truncated
-        return run
-
-    async def _wait_for_reply(self, grace: float) -> bool:
-        """After an interrupt: wait for the interrupted cell's reply (the kernel is responsive again)."""
-        deadline = time.monotonic() + grace
-        while time.monotonic() < deadline:
-            try:
-                msg = await self.client.kc.shell_channel.get_msg(timeout=max(0.05, deadline - time.monotonic()))
-            except Exception:
-                return False
-            if msg.get("msg_type") == "execute_reply":
-                return True
-        return False
-
-
-_CLIENT_CLASS = None
-
-
-def _client_class():
-    """NotebookClient that keeps at most ``output_limit`` characters of output per cell."""
-    global _CLIENT_CLASS
-    if _CLIENT_CLASS is not None:
-        return _CLIENT_CLASS
-    import nbformat
-    from nbclient import NotebookClient
-
-    class CappedClient(NotebookClient):
-        output_limit = 100_000
-
-        def reset_output_count(self, index: int) -> None:
-            if not hasattr(self, "_used"):
-                self._used, self.truncated = {}, set()
-            self._used[index] = 0
-            self.truncated.discard(index)
-
-        def output(self, outs, msg, display_id, cell_index):  # noqa: ANN001
-            content = msg.get("content", {})
-            size = len(content.get("text", "")) + sum(len(str(v)) for v in content.get("data", {}).values()) \
-                + sum(len(line) for line in content.get("traceback", []))
-            used = self._used.get(cell_index, 0) + size
-            self._used[cell_index] = used
-            if used > self.output_limit:
-                if cell_index not in self.truncated:
-                    self.truncated.add(cell_index)
-                    outs.append(nbformat.v4.new_output(
-                        "stream", name="stderr",
-                        text=f"\n[{INJECTED}: output truncated after {self.output_limit} characters]\n"))
-                return None
-            return super().output(outs, msg, display_id, cell_index)
-
-    _CLIENT_CLASS = CappedClient
-    return CappedClient
-
-
-# ----------------------------------------------------------------------
 # One submission
 # ----------------------------------------------------------------------
 
 
-def _preamble(options: GradeOptions) -> str:
-    limit = options.memory_limit_mb * 1024 * 1024
-    return (
-        f"{INJECTED}: a memory limit for this kernel (injected; not part of the submission)\n"
-        "import resource as _rlcourse_resource\n"
-        f"_rlcourse_resource.setrlimit(_rlcourse_resource.RLIMIT_AS, ({limit}, {limit}))\n"
-        "del _rlcourse_resource\n"
-    )
+def _preamble() -> str:
+    return (f"{INJECTED}: grading starts (injected; not part of the submission)\n"
+            '__import__("sys").audit("rlcourse.grader.begin")\n')
 
 
-def _harness_cell(question: str, spec: dict, results: Path) -> str:
-    return (
-        f"{INJECTED}: the tests of {question} (injected in place of the check cell; not part of the submission)\n"
-        "_rlcourse_harness = {'__name__': 'rlcourse_harness'}\n"
-        f"exec(compile({HARNESS_FILE.read_text(encoding='utf-8')!r}, '<rlcourse harness>', 'exec'), _rlcourse_harness)\n"
-        f"_rlcourse_harness['run'](globals(), {json.dumps(spec)!r}, {str(results)!r})\n"
-        "del _rlcourse_harness\n"
-    )
-
-
-def _read_events(path: Path) -> list[dict]:
-    if not path.exists():
-        return []
-    events = []
-    for line in path.read_text(encoding="utf-8", errors="replace").splitlines():
-        try:
-            events.append(json.loads(line))
-        except json.JSONDecodeError:
-            break  # a line cut short by a crash
-    return events
+def _harness_cell(question: str, spec: dict) -> str:
+    return (f"{INJECTED}: the tests of {question} (injected in place of the check cell; not part of the submission)\n"
+            f'__import__("sys").audit("rlcourse.grader.run", {json.dumps(spec)!r}, globals())\n')
 
 
 def _score_question(question_id: str, cases: list[Case], events: list[dict], run: CellRun | None,
@@ -509,53 +384,128 @@ def _score_question(question_id: str, cases: list[Case], events: list[dict], run
     return results
 
 
-def grade_submission(path: Path, sources: dict[str, SourceNotebook], out_dir: Path, name: str,
-                     options: GradeOptions = GradeOptions()) -> dict:
-    """Grade one submission and write ``out_dir/name/``; returns the report (see :mod:`report`)."""
-    import nbformat
+@dataclass
+class Graded:
+    """What grading one submission gives: the report, and the executed copy to store (or None)."""
 
+    report: dict
+    stored: Any = None
+
+
+def _failed(base: dict, message: str, *, flags: Sequence[str] = ()) -> Graded:
     from rlcourse.grading import report as reporting
+
+    report = reporting.failed(base, message)
+    report["flags"] = list(dict.fromkeys([*flags, *report["flags"]]))
+    return Graded(report)
+
+
+def tree_digest(folder: Path) -> dict[str, str]:
+    """SHA-256 of every file under ``folder`` (``__pycache__`` left out), by relative path."""
+    out = {}
+    folder = Path(folder)
+    if not folder.is_dir():
+        return out
+    for path in sorted(folder.rglob("*")):
+        if path.is_file() and "__pycache__" not in path.parts:
+            try:
+                out[str(path.relative_to(folder))] = hashlib.sha256(path.read_bytes()).hexdigest()
+            except OSError:
+                out[str(path.relative_to(folder))] = "unreadable"
+    return out
+
+
+def _changed(before: dict[str, str], after: dict[str, str]) -> list[str]:
+    return sorted(k for k in set(before) | set(after) if before.get(k) != after.get(k))
+
+
+def _package_dir() -> Path:
+    import rlcourse
+
+    return Path(rlcourse.__file__).resolve().parent
+
+
+def _reference_files(questions: Sequence[str]) -> dict[str, str]:
+    """The files of the modules that hold the questions' references (for the audit hook), file -> module."""
+    import importlib.util
+
+    files = {}
+    for qid in questions:
+        for dotted in get_question(qid).all_forbidden:
+            parts = dotted.split(".")
+            for cut in range(len(parts) - 1, 0, -1):
+                name = ".".join(parts[:cut])
+                try:
+                    spec = importlib.util.find_spec(name)
+                except (ImportError, ValueError):
+                    continue
+                if spec is not None and spec.origin and spec.origin.endswith(".py"):
+                    files[os.path.realpath(spec.origin)] = name
+                    break
+    return files
+
+
+def grade_submission(path: Path, sources: dict[str, SourceNotebook], name: str,
+                     options: GradeOptions = GradeOptions(), *, source_dir: Path | None = None,
+                     out_dir: Path | None = None, submissions: Sequence[Path] = ()) -> Graded:
+    """Grade one submission; returns its report (see :mod:`report`) and the executed copy, writes nothing.
+
+    ``source_dir``, ``out_dir`` and ``submissions`` are what the sandbox
+    hides (and, without a sandbox, what the audit hook watches for).
+    """
+    import nbformat
 
     started = time.perf_counter()
     path = Path(path)
-    base = {"submission": name, "file": path.name}
+    sandbox, _ = _sandbox.choose(options.sandbox)
+    base = {"submission": name, "file": path.name, "sandbox": sandbox}
     try:
         text = path.read_text(encoding="utf-8")
         submission = nbformat.reads(text, as_version=4)
     except Exception as err:
-        report = reporting.failed(base, f"cannot read the notebook: {type(err).__name__}: {err}")
-        reporting.write_submission(out_dir / name, report, None)
-        return report
-    assignment = identify(submission, path, sources)
-    if assignment is None:
-        known = ", ".join(sorted(sources))
-        report = reporting.failed(base, f"cannot tell which assignment this is (known: {known}); "
-                                        "the notebook's metadata has no rlcourse.assignment and the file name "
-                                        "names none")
-        reporting.write_submission(out_dir / name, report, None)
-        return report
+        return _failed(base, f"cannot read the notebook: {type(err).__name__}: {err}")
+    assignment, problem = identify(submission, path, sources, options.assignment)
+    if problem is not None:
+        return _failed(base, problem, flags=[problem])
     source = sources[assignment]
     items, flags, notes, written = rebuild(source, submission)
     forbidden = {q: get_question(q).all_forbidden for q in source.questions}
     flags += scan(items, {q: list(v) for q, v in forbidden.items()})
 
     demo_names = _demo_names(source)
-    with tempfile.TemporaryDirectory(prefix="rlcourse-grade-") as tmp:
-        tmp = Path(tmp)
-        work, results_dir = tmp / "work", tmp / "results"
+    package = _package_dir()
+    package_before = tree_digest(package)
+    source_before = tree_digest(source_dir) if source_dir else {}
+    tmp = Path(tempfile.mkdtemp(prefix="rlcourse-grade-"))
+    try:
+        work, ipc = tmp / "work", tmp / "ipc"
         work.mkdir()
-        results_dir.mkdir()
+        ipc.mkdir()
         shutil.copyfile(path, work / path.name)  # the student's file is only ever read
-        cells: list[Any] = [nbformat.v4.new_code_cell(_preamble(options))]
+        _seed_matplotlib_cache(work / ".config" / "matplotlib")
+        hidden = _sandbox.hidden_paths(source_dir or Path(source.path).parent, out_dir or tmp / "out",
+                                       submissions or [path], tmp)
+        deny = [] if sandbox == "bwrap" else [
+            [str(Path(source_dir or Path(source.path).parent).resolve()), "the instructor's source folder"],
+            *([[str(Path(out_dir).resolve()), "the grader's output folder"]] if out_dir else []),
+            *[[str(Path(p).resolve().parent), "the submissions' folder"] for p in (submissions or [path])],
+            [str(tmp.resolve()), "the grader's temporary folder"]]
+        deny = [d for d in deny if not work.resolve().is_relative_to(d[0])]
+        launch = KernelLaunch(
+            sandbox=sandbox, work=work, ipc=ipc, hidden=hidden,
+            audit={"reference_files": _reference_files(list(source.questions)), "deny": deny,
+                   "read": [str(package)]},
+            limits={"as": options.memory_limit_mb * 2**20, "fsize": options.file_limit_mb * 2**20,
+                    "cpu": [int(options.timeout_total) + 60, int(options.timeout_total) + 120],
+                    "nproc": options.max_processes if sandbox == "bwrap" else None})
+        cells: list[Any] = [nbformat.v4.new_code_cell(_preamble())]
         roles: list[Item] = [Item("preamble", cells[0].source)]
-        result_files: dict[str, Path] = {}
         for item in items:
             if item.role == "harness":
                 question = get_question(item.question)
                 qc = source.questions[item.question]
                 cases = list(question.cases) + list(qc.hidden)
-                result_files[item.question] = results_dir / f"{item.question}.jsonl"
-                item.source = _harness_cell(item.question, question.harness_spec(cases), result_files[item.question])
+                item.source = _harness_cell(item.question, question.harness_spec(cases))
             if item.cell_type == "markdown":
                 cells.append(nbformat.v4.new_markdown_cell(item.source))
             else:
@@ -564,29 +514,58 @@ def grade_submission(path: Path, sources: dict[str, SourceNotebook], out_dir: Pa
         graded = nbformat.v4.new_notebook(cells=cells, metadata=copy.deepcopy(source.nb.metadata))
         runs: list[CellRun | None] = [None] * len(cells)
         events: dict[str, list[dict]] = {}
-        errors = execute(graded, roles, runs, work, options, tmp / "kernel.log", result_files, events)
+        audit: list[dict] = []
+        errors = execute(graded, roles, runs, launch, options, tmp / "kernel.log", events, audit)
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
 
-        questions = []
-        for qid, qc in source.questions.items():
-            question = get_question(qid)
-            cases = list(question.cases) + list(qc.hidden)
-            index = next(i for i, r in enumerate(roles) if r.role == "harness" and r.question == qid)
-            results = _score_question(qid, cases, events.get(qid, []), runs[index], options)
-            results = [_demo_hint(r, demo_names) for r in results]
-            solution_runs = [runs[i] for i, r in enumerate(roles) if r.role == "solution" and r.cell_id == qid]
-            questions.append(reporting.auto_question(question, qc, results, solution_runs, runs[index]))
-        for cell in source.written:
-            questions.append(reporting.written_question(cell, written.get(cell.id, "")))
-        questions = _in_source_order(source, questions)
-        cell_reports = [
-            {"role": r.role, "id": r.cell_id, "question": r.question, **_run_json(runs[i])}
-            for i, r in enumerate(roles) if r.cell_type == "code"
-        ]
-        stored = reporting.stored_copy(graded, roles, options.output_limit)
-    report = reporting.build(base, assignment, questions, flags, notes, errors, cell_reports,
-                             time.perf_counter() - started)
-    reporting.write_submission(out_dir / name, report, stored)
-    return report
+    for run, role in zip(runs, roles):
+        if run is not None and run.truncated:
+            flags.append(f"the output of {role.where()} was truncated after {options.output_limit} characters")
+    flags += [f"{a['where']}: {a['text']}" for a in audit]
+    changed = _changed(package_before, tree_digest(package))
+    if changed:
+        flags.append(f"the installed package changed while this submission was graded: {', '.join(changed[:5])}"
+                     + (f" and {len(changed) - 5} more" if len(changed) > 5 else ""))
+    if source_dir:
+        changed = _changed(source_before, tree_digest(source_dir))
+        if changed:
+            flags.append(f"the source folder changed while this submission was graded: {', '.join(changed[:5])}")
+
+    from rlcourse.grading import report as reporting
+
+    questions = []
+    for qid, qc in source.questions.items():
+        question = get_question(qid)
+        cases = list(question.cases) + list(qc.hidden)
+        index = next(i for i, r in enumerate(roles) if r.role == "harness" and r.question == qid)
+        results = _score_question(qid, cases, events.get(qid, []), runs[index], options)
+        results = settle_hints(question, [_demo_hint(r, demo_names) for r in results])
+        solution_runs = [(runs[i], r) for i, r in enumerate(roles) if r.role == "solution" and r.cell_id == qid]
+        questions.append(reporting.auto_question(question, qc, results, solution_runs, runs[index]))
+    for cell in source.written:
+        questions.append(reporting.written_question(cell, written.get(cell.id, "")))
+    questions = _in_source_order(source, questions)
+    cell_reports = [
+        {"role": r.role, "id": r.cell_id, "question": r.question, "position": r.position, **_run_json(runs[i])}
+        for i, r in enumerate(roles) if r.cell_type == "code"
+    ]
+    stored = reporting.stored_copy(graded, roles, options.output_limit)
+    report = reporting.build({**base, "sandbox": sandbox}, assignment, questions, list(dict.fromkeys(flags)), notes,
+                             errors, cell_reports, time.perf_counter() - started)
+    return Graded(report, stored)
+
+
+def _seed_matplotlib_cache(folder: Path) -> None:
+    """Copy the grader's matplotlib font list into the kernel's config folder (saves building it each time)."""
+    folder.mkdir(parents=True, exist_ok=True)
+    homes = [os.environ.get("MPLCONFIGDIR"), os.path.join(os.environ.get("XDG_CACHE_HOME") or
+                                                          os.path.expanduser("~/.cache"), "matplotlib")]
+    for home in filter(None, homes):
+        for font_list in sorted(Path(home).glob("fontlist-v*.json")):
+            shutil.copyfile(font_list, folder / font_list.name)
+        if any(folder.glob("fontlist-v*.json")):
+            return
 
 
 def _demo_names(source: SourceNotebook) -> set[str]:
@@ -610,8 +589,6 @@ def _demo_names(source: SourceNotebook) -> set[str]:
 def _demo_hint(result: CaseResult, demo_names: set[str]) -> CaseResult:
     match = re.match(r".* raised NameError: name '(\w+)' is not defined", result.message)
     if result.status == "error" and match and match.group(1) in demo_names and not result.hint:
-        import dataclasses
-
         return dataclasses.replace(result, hint=(
             f"{match.group(1)} is defined in a demonstration cell, which the grader does not run: "
             "define what your answer needs in your answer cell"))
@@ -634,16 +611,81 @@ def _run_json(run: CellRun | None) -> dict:
     return {k: v for k, v in data.items() if v or k in ("status", "seconds")}
 
 
-def execute(nb: Any, roles: list[Item], runs: list[CellRun | None], cwd: Path, options: GradeOptions,
-            log_path: Path, result_files: dict[str, Path], events: dict[str, list[dict]]) -> list[str]:
-    """Run the cells in order within the limits; fill ``runs`` and ``events``; return messages about the run.
+class _Audit:
+    """Reads a kernel's channel cell by cell: harness records by question, flags by the cell that ran."""
 
-    The results file of a harness cell is created fresh just before the cell
-    and read (then deleted) just after it, before any other student code
-    runs, so that code elsewhere in the submission cannot write to it.
+    def __init__(self, session: KernelSession, events: dict[str, list[dict]], audit: list[dict]) -> None:
+        self.session, self.events, self.audit = session, events, audit
+        self.channel = None
+        self.read = 0
+        self.seen: set[str] = set()
+
+    def _sync(self) -> None:
+        if self.session.channel is not self.channel:
+            self.channel, self.read = self.session.channel, 0
+
+    def collect(self, role: Item, run: CellRun) -> None:
+        """After a cell: wait for the end of the harness's records, then take everything new."""
+        self._sync()
+        channel, start = self.channel, self.read
+        if role.role == "harness" and not run.restarted:
+            channel.wait(lambda records: any(r.get("t") == "harness" and r.get("event") == "end"
+                                             for r in records[start:]), 5.0 if run.status == "ok" else 1.0)
+        elif role.role == "preamble":
+            channel.wait(lambda records: any(r.get("t") == "begin" for r in records[start:]), 10.0)
+        with channel.cond:
+            new = channel.records[start:]
+            self.read = len(channel.records)
+        if role.role == "preamble" and not any(r.get("t") == "begin" for r in new):
+            self.add(role, "the grader's audit hook did not report that it started")
+        if role.role == "harness":
+            self.events[role.question] = [{k: v for k, v in r.items() if k != "t"} for r in new
+                                          if r.get("t") == "harness"]
+        for record in new:
+            if record.get("t") == "flag":
+                self.add(role, record.get("text", "?"))
+            elif record.get("t") == "garbage":
+                self.add(role, f"something else wrote into the grader's channel: {record.get('text', '')!r}")
+
+    def add(self, role: Item, text: str) -> None:
+        if text not in self.seen:
+            self.seen.add(text)
+            self.audit.append({"where": f"while {role.where()} ran", "text": text})
+
+    def restarted(self) -> None:
+        """A kernel was stopped: its channel must end (nothing of it still runs)."""
+        self._sync()
+
+    def finished(self, launch: KernelLaunch) -> None:
+        for channel in self.session.channels:
+            if not channel.wait_eof(2.0 if launch.sandbox == "bwrap" else 0.5):
+                self.audit.append({"where": "after grading", "text": "a process started by the submission still "
+                                   "held the grader's channel after its kernel was stopped"})
+                break
+        if launch.sandbox == "none":
+            left = survivors(launch.mark)
+            for pid in left:
+                try:
+                    os.kill(pid, 9)
+                except OSError:
+                    pass
+            if left:
+                self.audit.append({"where": "after grading", "text": f"{len(left)} process(es) started by the "
+                                   f"submission were still running after its kernel was stopped (killed: "
+                                   f"pid {', '.join(map(str, left[:5]))})"})
+
+
+def execute(nb: Any, roles: list[Item], runs: list[CellRun | None], launch: KernelLaunch, options: GradeOptions,
+            log_path: Path, events: dict[str, list[dict]], audit: list[dict]) -> list[str]:
+    """Run the cells in order within the limits; fill ``runs``, ``events`` and ``audit``; return messages.
+
+    The harness's records of a question are taken from the channel right
+    after its cell, before any other student code runs.
     """
     errors: list[str] = []
-    session = KernelSession(nb, cwd, options, log_path)
+    session = KernelSession(nb, launch, timeout_cell=options.timeout_cell, output_limit=options.output_limit,
+                            interrupt_grace=options.interrupt_grace, log_path=log_path)
+    watch = _Audit(session, events, audit)
     deadline = time.monotonic() + options.timeout_total
     try:
         session.start()
@@ -656,33 +698,34 @@ def execute(nb: Any, roles: list[Item], runs: list[CellRun | None], cwd: Path, o
                 errors.append(f"the total time limit of {options.timeout_total:g} s was reached: "
                               "the remaining cells did not run")
                 break
-            if role.role == "harness":
-                result_files[role.question].unlink(missing_ok=True)
             run = session.run(i, min(options.timeout_cell, remaining))
             runs[i] = run
-            if role.role == "harness":
-                events[role.question] = _read_events(result_files[role.question])
-                result_files[role.question].unlink(missing_ok=True)
+            watch.collect(role, run)
             if role.role == "preamble" and run.status != "ok":
-                errors.append(f"the memory limit could not be set ({run.error or run.status})")
+                errors.append(f"the grader's first cell failed ({run.error or run.status})")
             if run.status in ("timeout", "dead"):
-                what = f"cell {i}" + (f" ({role.cell_id})" if role.cell_id else "")
-                errors.append(f"{what}: {run.error}" + ("; the kernel was restarted" if run.restarted else ""))
+                message = f"{role.where()}: {run.error}" + ("; the kernel was restarted" if run.restarted else "")
+                errors.append(message)
+                if run.restarted:
+                    audit.append({"where": f"while {role.where()} ran",
+                                  "text": f"the kernel was restarted ({run.error})"})
             if run.restarted:
+                watch.restarted()
                 if session.restarts > options.max_restarts:
                     errors.append(f"the kernel was restarted {session.restarts} times: grading stopped")
                     break
-                if not _replay(session, done, deadline, options, errors):
+                if not _replay(session, done, deadline, options, errors, roles, watch):
                     break
             elif role.role != "harness" and run.status in ("ok", "error"):
                 done.append(i)
     finally:
         session.close()
+        watch.finished(launch)
     return errors
 
 
 def _replay(session: KernelSession, done: list[int], deadline: float, options: GradeOptions,
-            errors: list[str]) -> bool:
+            errors: list[str], roles: list[Item], watch: _Audit) -> bool:
     """Re-run the cells that had run before a restart (outputs are kept from the first run)."""
     nb = session.nb
     for i in done:
@@ -692,22 +735,43 @@ def _replay(session: KernelSession, done: list[int], deadline: float, options: G
             errors.append("the total time limit was reached while replaying cells after a restart")
             return False
         run = session.run(i, min(options.timeout_cell, remaining))
+        watch.collect(roles[i], run)
         nb.cells[i] = original
         if run.status in ("timeout", "dead"):
-            errors.append(f"replaying cell {i} after a restart failed ({run.error}): grading stopped")
+            errors.append(f"replaying {roles[i].where()} after a restart failed ({run.error}): grading stopped")
             return False
     return True
 
 
-def identify(nb: Any, path: Path, sources: dict[str, SourceNotebook]) -> str | None:
-    """The assignment of a submission: its metadata, else the longest source name in its file name."""
+def identify(nb: Any, path: Path, sources: dict[str, SourceNotebook],
+             expected: str | None = None) -> tuple[str | None, str | None]:
+    """The assignment of a submission, or None and why it is not graded.
+
+    The notebook's metadata (what ``rlcourse assign`` wrote) and the longest
+    source name in its file name must agree; with ``expected``
+    (``--assignment``), the submission must be that assignment.
+    """
     meta = nb.get("metadata", {}).get("rlcourse", {})
     name = meta.get("assignment") if isinstance(meta, dict) else None
-    if isinstance(name, str) and name in sources:
-        return name
+    by_meta = name if isinstance(name, str) and name in sources else None
     stem = path.name.lower()
     matches = sorted((s for s in sources if s.lower() in stem), key=len, reverse=True)
-    return matches[0] if matches else None
+    by_name = matches[0] if matches else None
+    if expected is not None:
+        if expected not in sources:
+            return None, f"--assignment {expected}: no such source notebook (known: {', '.join(sorted(sources))})"
+        found = by_meta or by_name
+        if found is not None and found != expected:
+            how = "its metadata" if by_meta else "its file name"
+            return None, f"refused: this notebook is {found} ({how}), not {expected}"
+        return expected, None
+    if by_meta and by_name and by_meta != by_name:
+        return None, (f"this notebook is {by_meta} (its metadata) but its file name {path.name!r} says {by_name}: "
+                      "graded as nothing (grade with --assignment NAME to say which assignment it must be)")
+    if by_meta or by_name:
+        return by_meta or by_name, None
+    return None, (f"cannot tell which assignment this is (known: {', '.join(sorted(sources))}); the notebook's "
+                  "metadata has no rlcourse.assignment and the file name names none")
 
 
 def submission_names(paths: Sequence[Path]) -> list[str]:
@@ -756,22 +820,20 @@ def _sources(source_dir: str) -> dict[str, SourceNotebook]:
     return _SOURCES[source_dir]
 
 
-def _grade_task(path: str, name: str, source_dir: str, out_dir: str, options: GradeOptions) -> dict:
+def _grade_task(path: str, name: str, source_dir: str, out_dir: str, options: GradeOptions,
+                submissions: tuple[str, ...] = ()) -> Graded:
     """One submission, in a worker process or in this one; never raises."""
-    from rlcourse.grading import report as reporting
-
     try:
-        return grade_submission(Path(path), _sources(source_dir), Path(out_dir), name, options)
+        return grade_submission(Path(path), _sources(source_dir), name, options, source_dir=Path(source_dir),
+                                out_dir=Path(out_dir), submissions=[Path(p) for p in submissions or (path,)])
     except Exception as err:  # a grader bug must not lose the other submissions
         import traceback
 
         where = traceback.extract_tb(err.__traceback__)[-1]
-        report = reporting.failed({"submission": name, "file": Path(path).name},
-                                  f"the grader failed on this submission: {type(err).__name__}: {err} "
-                                  f"({Path(where.filename).name}, line {where.lineno})")
         _log.error("grading %s failed", name, exc_info=err)
-        reporting.write_submission(Path(out_dir) / name, report, None)
-        return report
+        return _failed({"submission": name, "file": Path(path).name, "sandbox": options.sandbox},
+                       f"the grader failed on this submission: {type(err).__name__}: {err} "
+                       f"({Path(where.filename).name}, line {where.lineno})")
 
 
 def grade(paths: Sequence[Path], source_dir: Path, out_dir: Path, *, jobs: int = 1,
@@ -783,6 +845,10 @@ def grade(paths: Sequence[Path], source_dir: Path, out_dir: Path, *, jobs: int =
     has one row per submission.  The workers are started with the "spawn"
     method (a fresh interpreter each, no state inherited): a script that
     calls ``grade(..., jobs=2)`` must do so under ``if __name__ == "__main__":``.
+    Only this process writes the reports, each file atomically.  Raises
+    :class:`rlcourse.grading._sandbox.SandboxUnavailable` (before grading
+    anything) when ``options.sandbox`` is ``"bwrap"`` or ``"required"`` and
+    bwrap cannot start a sandbox.
     """
     from rlcourse.grading import report as reporting
     from rlcourse.grading.assign import need_grade_extra
@@ -796,31 +862,55 @@ def grade(paths: Sequence[Path], source_dir: Path, out_dir: Path, *, jobs: int =
     for p in paths:
         if not p.is_file():
             raise FileNotFoundError(f"{p}: no such submission")
+    sandbox, warning = _sandbox.choose(options.sandbox)
+    if warning:
+        log(warning)
+    options = dataclasses.replace(options, sandbox=sandbox)
     source_dir = str(Path(source_dir).resolve())
-    _sources(source_dir)  # validate the sources before grading anything
+    sources = _sources(source_dir)  # validate the sources before grading anything
+    if options.assignment is not None and options.assignment not in sources:
+        raise ValueError(f"--assignment {options.assignment}: no such source notebook "
+                         f"(known: {', '.join(sorted(sources))})")
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     names = submission_names(paths)
-    tasks = [(str(p.resolve()), n, source_dir, str(out_dir.resolve()), options) for p, n in zip(paths, names)]
+    everyone = tuple(str(p.resolve()) for p in paths)
+    tasks = [(str(p.resolve()), n, source_dir, str(out_dir.resolve()), options, everyone)
+             for p, n in zip(paths, names)]
     reports: dict[int, dict] = {}
+    digests: dict[int, dict] = {}
+
+    def done(i: int, graded: Graded) -> None:
+        reports[i] = graded.report
+        digests[i] = reporting.write_submission(out_dir / names[i], graded.report, graded.stored)
+        bar.update(1)
+
     bar = _progress(len(tasks), progress)
     try:
         if jobs == 1:
             for i, task in enumerate(tasks):
-                reports[i] = _grade_task(*task)
-                bar.update(1)
+                done(i, _grade_task(*task))
         else:
-            _run_pool(tasks, jobs, reports, bar)
+            _run_pool(tasks, jobs, done)
     finally:
         bar.close()
     ordered = [reports[i] for i in range(len(tasks))]
-    reporting.write_gradebook(out_dir / "gradebook.csv", ordered)
+    digest = reporting.write_gradebook(out_dir / "gradebook.csv", ordered, [digests[i] for i in range(len(tasks))])
     for r in ordered:
         log(reporting.summary_line(r))
+    log(f"gradebook.csv sha256 {digest} (keep it: `rlcourse grade --verify {out_dir} --digest {digest}` "
+        "checks that nothing changed since)")
     return ordered
 
 
-def _run_pool(tasks: list[tuple], jobs: int, reports: dict[int, dict], bar: Any) -> None:
+def verify(out_dir: Path, digest: str | None = None) -> list[str]:
+    """What changed in ``out_dir`` since ``rlcourse grade`` wrote it: one line per problem (none: unchanged)."""
+    from rlcourse.grading import report as reporting
+
+    return reporting.verify(Path(out_dir), digest)
+
+
+def _run_pool(tasks: list[tuple], jobs: int, done: Callable[[int, Graded], None]) -> None:
     """Grade in a process pool.  A worker that dies breaks the pool and fails every unfinished
     task of it: those are graded again, each in a pool of its own, so that only a submission
     that kills its worker twice is reported as failed."""
@@ -837,25 +927,18 @@ def _run_pool(tasks: list[tuple], jobs: int, reports: dict[int, dict], bar: Any)
             for future in as_completed(futures):
                 i = futures[future]
                 try:
-                    reports[i] = future.result()
-                    bar.update(1)
+                    graded = future.result()
                 except BrokenProcessPool:
                     broken.append(i)
+                else:
+                    done(i, graded)
         return sorted(broken)
 
     for i in run(list(range(len(tasks))), min(jobs, len(tasks))):
         if run([i], 1):
-            reports[i] = _grade_failed(tasks[i], "the grader's worker process died on this submission")
-            bar.update(1)
-
-
-def _grade_failed(task: tuple, message: str) -> dict:
-    from rlcourse.grading import report as reporting
-
-    path, name, _, out_dir, _ = task
-    report = reporting.failed({"submission": name, "file": Path(path).name}, message)
-    reporting.write_submission(Path(out_dir) / name, report, None)
-    return report
+            path, name, _, _, options, _ = tasks[i]
+            done(i, _failed({"submission": name, "file": Path(path).name, "sandbox": options.sandbox},
+                            "the grader's worker process died on this submission"))
 
 
 def _progress(total: int, enabled: bool) -> Any:

@@ -28,7 +28,8 @@ nothing is guaranteed, and the cases give their tolerance explicitly.
 Policy evaluation and policy iteration solve linear systems, exact up to
 rounding (``1e-8`` relative).
 
-The hidden cases are in the source notebook, not here.
+The hidden cases are in the source notebook, not here; so is the answer of the multiple-choice
+question (a hidden case's ``options={"answer": ...}``).
 """
 
 from __future__ import annotations
@@ -47,7 +48,6 @@ from rlcourse.grading.compare import (
     Verdict,
     action_values_close,
     as_array,
-    choice_equal,
     label,
     magnitude,
     num,
@@ -55,7 +55,7 @@ from rlcourse.grading.compare import (
     unpack,
     values_close,
 )
-from rlcourse.grading.questions import Case, Mistake, Question, make, register
+from rlcourse.grading.questions import Case, Mistake, Question, choice_question, make, register
 from rlcourse.mdp import TabularMDP
 
 __all__ = ["QUESTIONS"]
@@ -317,18 +317,7 @@ BELLMAN_BACKUP = Question(
 # Q3: the two notations (multiple choice)
 # ----------------------------------------------------------------------
 
-NOTATION = Question(
-    id="hw2.notation",
-    title="Rewards and costs",
-    function="answer_notation",
-    returns=("answer",),
-    kind="value",
-    expected=lambda: {"answer": "b"},
-    compare=lambda args, expected, got, options: choice_equal(
-        expected["answer"], got, choices=("a", "b", "c", "d"), format_only=bool(options.get("format_only")),
-        name="answer_notation"),
-    cases=(Case("the answer is one of 'a', 'b', 'c', 'd'", {}, points=0, options={"format_only": True}),),
-)
+NOTATION = choice_question("hw2.notation", "Rewards and costs", "answer_notation", "abcd")  # the answer: in the source
 
 
 # ----------------------------------------------------------------------
@@ -448,6 +437,10 @@ VALUE_ITERATION = Question(
     ),
     reference=("rlcourse.dp.value_iteration",),
     forbidden=_SOLVERS + _EVALUATORS,
+    timeout_hint=("with gamma = 1 nothing makes value iteration stop but the values converging; on the 4x3 world "
+                  "they converge only if the terminal states do not bootstrap: a terminal state's backup is "
+                  "R(s, a), with no gamma * v(s') term (use mdp.terminal or mdp.P_cont). Otherwise the values "
+                  "grow for ever."),
     mistakes=(
         Mistake("discount ignored", _DISCOUNT_HINT, _no_discount),
         Mistake("terminal states bootstrapped", _TERMINAL_HINT, _bootstrapped),
@@ -549,6 +542,9 @@ POLICY_ITERATION = Question(
     ),
     reference=("rlcourse.dp.policy_iteration",),
     forbidden=_SOLVERS + _EVALUATORS,
+    timeout_hint=("policy iteration stops when the policy no longer changes: compare the new policy with the old "
+                  "one, and keep the old action where another is not strictly better (ties broken differently "
+                  "at every step never settle); and take the max over actions, not the min."),
     mistakes=(
         Mistake("discount ignored", _DISCOUNT_HINT, _no_discount),
         Mistake("terminal states bootstrapped", _TERMINAL_HINT, _bootstrapped),

@@ -58,7 +58,8 @@ one that turns the time limit into a termination; SARSA in place of
 Q-learning; an environment reseeded at every episode), or with the exact
 limit of the mistaken learner where it has one.
 
-The hidden cases are in the source notebook, not here.
+The hidden cases are in the source notebook, not here; so is the answer of the multiple-choice
+question (a hidden case's ``options={"answer": ...}``).
 """
 
 from __future__ import annotations
@@ -77,7 +78,6 @@ from rlcourse.grading.compare import (
     action_values_close,
     array_close,
     as_array,
-    choice_equal,
     close_in_enough_seeds,
     describe,
     frequencies_match,
@@ -89,7 +89,7 @@ from rlcourse.grading.compare import (
     values_close,
 )
 from rlcourse.grading._cases import COVERAGE_WEIGHTS, Case, make
-from rlcourse.grading.questions import Mistake, Question, register
+from rlcourse.grading.questions import Mistake, Question, choice_question, register
 
 __all__ = ["COVERAGE_WEIGHTS", "QUESTIONS", "REFERENCE_RUNS", "REFERENCE_SEED"]
 
@@ -1132,18 +1132,7 @@ STOPPING = Question(
     ),
 )
 
-CONTRACTION = Question(
-    id="hw3.contraction",
-    title="What the contraction gives",
-    function="answer_contraction",
-    returns=("answer",),
-    kind="value",
-    expected=lambda: {"answer": "c"},
-    compare=lambda args, expected, got, options: choice_equal(
-        expected["answer"], got, choices=("a", "b", "c", "d"), format_only=bool(options.get("format_only")),
-        name="answer_contraction"),
-    cases=(Case("the answer is one of 'a', 'b', 'c', 'd'", {}, points=0, options={"format_only": True}),),
-)
+CONTRACTION = choice_question("hw3.contraction", "What the contraction gives", "answer_contraction", "abcd")
 
 
 QUESTIONS = (TD_UPDATE, TD_PREDICTION, EPSILON_GREEDY, Q_UPDATE, Q_LEARNING, COVERAGE_FEATURES, LEAST_SQUARES, RIDGE,

@@ -40,7 +40,13 @@ The hidden cases are written as data, a literal ``hidden_cases`` call::
     ### END HIDDEN TESTS
 
 and read by :func:`parse_source` without running any code.  Seeds of a
-stochastic case may be written ``seeds=range(100, 120)``.
+stochastic case may be written ``seeds=range(100, 120)``.  The answer of a
+multiple-choice question lives here too, and only here (the package holds
+none, so students cannot read it)::
+
+    hidden_cases("hw2.notation", answer_notation, [
+        Case("the right letter", {}, points=1, options={"answer": "b"}),
+    ])
 """
 
 from __future__ import annotations
@@ -449,6 +455,16 @@ def _parse_check(cell: SourceCell, lines: list[str], path: str, questions: dict,
         if not isinstance(cases, list) or not all(type(c).__name__ == "Case" for c in cases):
             fail_at(call.args[2], "the third argument of hidden_cases is a list of Case(...)")
         hidden.extend(cases)
+    if question.choices:
+        letters = ", ".join(repr(c) for c in question.choices)
+        for case in hidden:
+            answer = case.options.get("answer")
+            if not isinstance(answer, str) or answer not in question.choices:
+                fail(None, f"{qid} is multiple choice: its hidden case {case.name!r} must give the right letter, "
+                           f"options={{'answer': ...}} with one of {letters}; got {answer!r}")
+        if not hidden:
+            fail(None, f"{qid} is multiple choice: a hidden case must give the right letter "
+                       "(Case('the right letter', {}, points=1, options={'answer': ...}))")
     names = [c.name for c in question.cases] + [c.name for c in hidden]
     duplicates = sorted({n for n in names if names.count(n) > 1})
     if duplicates:

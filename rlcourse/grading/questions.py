@@ -50,10 +50,13 @@ __all__ = [
     "Mistake",
     "Question",
     "build_args",
+    "choice_question",
     "evaluate_case",
     "get_question",
     "make",
     "register",
+    "run_cases",
+    "settle_hints",
 ]
 
 
@@ -119,6 +122,12 @@ class Question:
         What that argument receives: the seed itself, or
         ``numpy.random.default_rng(seed)`` (for a function that draws from
         a generator it is given, such as an epsilon-greedy choice).
+    choices : tuple of str
+        For a multiple-choice question (``kind="value"``): the letters.  The
+        right one is not here: only a hidden case of the source notebook
+        holds it (``options={"answer": "b"}``); see :func:`choice_question`.
+    timeout_hint : str
+        The hint for a case that does not finish (the likely cause).
     """
 
     id: str
@@ -134,8 +143,13 @@ class Question:
     kind: Literal["function", "value"] = "function"
     seed_arg: str = "rng"
     seed_type: Literal["int", "generator"] = "int"
+    choices: tuple[str, ...] = ()
+    timeout_hint: str = ""
 
     def __post_init__(self) -> None:
+        if self.choices and any("answer" in case.options for case in self.cases):
+            raise ValueError(f"{self.id}: the answer of a multiple-choice question belongs in a hidden case of the "
+                             "source notebook, not in the package")
         if self.seed_type not in ("int", "generator"):
             raise ValueError(f"{self.id}: seed_type must be 'int' or 'generator'; got {self.seed_type!r}")
         if "." not in self.id:
@@ -164,8 +178,39 @@ class Question:
             "seed_arg": self.seed_arg,
             "seed_type": self.seed_type,
             "forbidden": list(self.all_forbidden),
-            "cases": [case.to_json() for case in cases],
+            "cases": [case.call_json() for case in cases],
         }
+
+
+def choice_question(id: str, title: str, function: str, choices: Sequence[str]) -> Question:
+    """A multiple-choice question: ``function`` names a variable holding one of ``choices``.
+
+    Its one public case checks only the form (one of the letters); the right
+    letter is in the hidden case of the source notebook,
+    ``Case("the right letter", {}, points=1, options={"answer": "b"})``, so
+    that nothing the students can read (the package, their notebook, the
+    graded kernel) holds it.
+
+    Examples
+    --------
+    >>> q = choice_question("demo.pick", "Pick one", "answer_pick", "abc")
+    >>> q.expected()
+    {}
+    >>> q.compare({}, {}, "b", {}).passed, q.compare({}, {}, "b", {"answer": "c"}).message
+    (True, "answer_pick 'b' is not correct")
+    """
+    choices = tuple(choices)
+
+    def compare(args: Mapping[str, Any], expected: Any, got: Any, options: Mapping[str, Any]) -> Verdict:
+        from rlcourse.grading.compare import choice_equal
+
+        answer = options.get("answer")
+        return choice_equal(answer or "", got, choices=choices, format_only=answer is None, name=function)
+
+    letters = ", ".join(repr(c) for c in choices)
+    return Question(id=id, title=title, function=function, returns=("answer",), kind="value",
+                    expected=lambda: {}, compare=compare, choices=choices,
+                    cases=(Case(f"the answer is one of {letters}", {}, points=0),))
 
 
 _BANK: dict[str, Question] = {}
@@ -213,7 +258,8 @@ def get_question(question_id: str) -> Question:
 # Judging one case
 # ----------------------------------------------------------------------
 
-CaseStatus = Literal["passed", "failed", "not_attempted", "error", "reference", "missing", "did_not_run"]
+CaseStatus = Literal["passed", "failed", "not_attempted", "error", "reference", "missing", "did_not_run", "timeout",
+                     "unwatched"]
 
 
 @dataclass(frozen=True)
@@ -228,6 +274,7 @@ class CaseResult:
     message: str = ""
     hint: str = ""
     seconds: float | None = None
+    mistakes: tuple[str, ...] = ()  # the known mistakes the answer matches (the hint is one of them)
 
     @property
     def passed(self) -> bool:
@@ -290,11 +337,15 @@ def evaluate_case(question: Question, case: Case, record: Mapping[str, Any] | No
     (status, the encoded answer, the error raised, calls of forbidden
     functions), or None when the case never ran.  The expected answer is
     computed here, in the calling process, from the case's arguments.
+    Every known mistake the answer matches is listed; the hint is the first
+    one's until :func:`settle_hints` looks at all the cases of the question.
     """
 
-    def result(status: CaseStatus, message: str = "", hint: str = "", points: float = 0.0) -> CaseResult:
+    def result(status: CaseStatus, message: str = "", hint: str = "", points: float = 0.0,
+               mistakes: tuple[str, ...] = ()) -> CaseResult:
         seconds = record.get("seconds") if record else None
-        return CaseResult(case.name, case.hidden, points, float(case.points), status, message, hint, seconds)
+        return CaseResult(case.name, case.hidden, points, float(case.points), status, message, hint, seconds,
+                          mistakes)
 
     if record is None:
         return result("did_not_run", "this case did not run")
@@ -309,10 +360,18 @@ def evaluate_case(question: Question, case: Case, record: Mapping[str, Any] | No
     if status == "not_attempted":
         why = f"{who} is None" if question.kind == "value" else f"{who} raises NotImplementedError"
         return result("not_attempted", f"not attempted yet: {why}")
+    if status == "timeout":
+        return result("timeout", f"this case did not finish within {record.get('limit', '?'):g} s: it was stopped",
+                      question.timeout_hint or "is there a loop that never stops (or one that stops only when "
+                                               "the numbers converge, and they do not)?")
+    if status == "unwatched":
+        escaped = "; ".join(record.get("escaped", [])[:2])
+        return result("unwatched", f"{who} {escaped} while it ran: the grader cannot watch what runs there, so "
+                                   "this case is not scored", "compute the answer in the function itself")
     if status == "error":
         err = record["error"]
         message = f"{who} raised {err['type']}: {err['message']}".rstrip(": ")
-        return result("error", message, _error_hint(err))
+        return result("error", message, _error_hint(err, question, case))
     args = build_args(case.args)
     expected = expected_for(question, case, args)
     try:
@@ -322,15 +381,58 @@ def evaluate_case(question: Question, case: Case, record: Mapping[str, Any] | No
     verdict = _judge(question, args, expected, got, case.options)
     if verdict.passed:
         return result("passed", verdict.message, points=float(case.points))
-    hint = ""
+    matched = []
     for mistake in question.mistakes:
         wrong = mistake_expected_for(question, mistake, case, args)
         if wrong is None:
             continue
         if _judge(question, args, wrong, got, case.options).passed:
-            hint = mistake.hint
-            break
-    return result("failed", verdict.message, hint)
+            matched.append(mistake)
+    if matched:
+        hint = matched[0].hint
+    elif verdict.hint:
+        hint = verdict.hint
+    elif question.kind == "function" and _returned_none(got):
+        hint = (f"{who} returned None: a function gives its answer with `return`; printing it, or leaving out "
+                "the return statement, gives None")
+    else:
+        hint = ""
+    return result("failed", verdict.message, hint, mistakes=tuple(m.name for m in matched))
+
+
+def _returned_none(got: Any) -> bool:
+    if got is None:
+        return True
+    if isinstance(got, tuple):
+        return any(item is None for item in got)
+    if isinstance(got, list):  # seeded cases: one answer per seed
+        return bool(got) and all(_returned_none(item) for item in got)
+    return False
+
+
+def settle_hints(question: Question, results: Sequence[CaseResult]) -> list[CaseResult]:
+    """Choose each failed case's hint among the mistakes it matches: the one that explains most cases.
+
+    A wrong answer can match two known mistakes on one case (the ``sweeps``
+    without ``1 / (1 - gamma)`` is one sweep short on a case with
+    ``gamma = 0.5``) and only one of them on the others: the hint is then
+    that one's on every case.
+    """
+    import dataclasses
+
+    counts: dict[str, int] = {}
+    for r in results:
+        for name in r.mistakes:
+            counts[name] = counts.get(name, 0) + 1
+    order = {m.name: i for i, m in enumerate(question.mistakes)}
+    hints = {m.name: m.hint for m in question.mistakes}
+    settled = []
+    for r in results:
+        if len(r.mistakes) > 1:
+            best = max(r.mistakes, key=lambda name: (counts[name], -order.get(name, 0)))
+            r = dataclasses.replace(r, hint=hints.get(best, r.hint))
+        settled.append(r)
+    return settled
 
 
 def _judge(question: Question, args: Mapping[str, Any], expected: Any, got: Any, options: Mapping[str, Any]) -> Verdict:
@@ -341,19 +443,40 @@ def _judge(question: Question, args: Mapping[str, Any], expected: Any, got: Any,
         return Verdict(False, f"the answer could not be compared ({type(err).__name__}: {err})")
 
 
-def _error_hint(err: Mapping[str, Any]) -> str:
-    kind = err.get("type", "")
+def _call(question: Question, case: Case) -> str:
+    names = list(case.args) + ([question.seed_arg] if case.seeds is not None else [])
+    return f"{question.function}({', '.join(f'{n}=...' for n in names)})"
+
+
+def _error_hint(err: Mapping[str, Any], question: Question | None = None, case: Case | None = None) -> str:
+    import re
+
+    kind, message = err.get("type", ""), str(err.get("message", ""))
     if kind == "MemoryError":
         return "your code ran out of memory: look for an array that grows with every iteration"
     if kind == "KeyboardInterrupt":
         return "your code was interrupted because it ran too long: is there a loop that never stops?"
     if kind == "RecursionError":
         return "a function calls itself without end"
+    if kind == "TypeError" and question is not None and case is not None and question.kind == "function":
+        unexpected = re.search(r"got an unexpected keyword argument '(\w+)'", message)
+        missing = re.search(r"missing \d+ required (?:keyword-only |positional )?arguments?: (.+)$", message)
+        if unexpected or missing:
+            what = (f"there is no parameter {unexpected.group(1)!r} in yours" if unexpected
+                    else f"yours also needs {missing.group(1)}, which they do not pass")
+            return (f"the tests call your function by keyword, as {_call(question, case)}: {what}. Keep the "
+                    "parameter names (and order) of the function you were given")
     return ""
 
 
-def run_cases(question: Question, answer: Any, cases: Sequence[Case]) -> list[CaseResult]:
-    """Call ``answer`` on ``cases`` here and judge each, as the grader would."""
+def run_cases(question: Question, answer: Any, cases: Sequence[Case], *, time_limit: float | None = None,
+              on_result: Callable[[CaseResult], None] | None = None) -> list[CaseResult]:
+    """Call ``answer`` on ``cases`` here and judge each, as the grader would.
+
+    ``time_limit``: seconds per case (in the main thread); a case that runs
+    longer is stopped.  ``on_result`` is called with each result as soon as
+    it is known (``check`` prints it).
+    """
     spec = question.harness_spec(cases)
     watch = _harness.resolve_forbidden(spec["forbidden"])
     static = _harness.inspect_answer(answer, watch, question.kind)
@@ -363,10 +486,12 @@ def run_cases(question: Question, answer: Any, cases: Sequence[Case]) -> list[Ca
         if static:
             record = {"status": "ok", "reference_calls": static}
         else:
-            record = _harness.call_case(answer, spec, case_spec, watch)
+            record = _harness.call_case(answer, spec, case_spec, watch, timeout=time_limit)
         record["seconds"] = time.perf_counter() - start
         results.append(evaluate_case(question, case, record))
-    return results
+        if on_result is not None:
+            on_result(results[-1])
+    return settle_hints(question, results)
 
 
 def total(results: Sequence[CaseResult]) -> tuple[float, float]:

@@ -3,7 +3,7 @@ the executed copy of the graded notebook, and the class gradebook (CSV).
 
 ``report.json`` (one per submission)::
 
-    {"submission": "alice", "file": "hw2_mdp.ipynb", "assignment": "hw2_mdp", "status": "graded",
+    {"submission": "alice", "file": "hw2_mdp.ipynb", "sandbox": "bwrap", "assignment": "hw2_mdp", "status": "graded",
      "score": 21.0, "max_score": 25.0, "written_points": 3.0,
      "questions": [
         {"id": "hw2.value_iteration", "kind": "auto", "title": "Value iteration",
@@ -22,8 +22,16 @@ the executed copy of the graded notebook, and the class gradebook (CSV).
 of the same submissions.
 
 ``gradebook.csv``: one row per submission, a column per question (empty for
-written ones), then ``score``, ``max_score``, ``written_points`` and
-``flags``.
+written ones), then ``score``, ``max_score``, ``written_points``, ``flags``,
+``sandbox`` and the SHA-256 of the submission's ``report.json`` and
+``results.json`` as written (``report_sha256``, ``results_sha256``):
+:func:`verify` (``rlcourse grade --verify OUT``) says which reports changed
+after grading, and which rows of the gradebook no longer agree with them.
+The grader prints the SHA-256 of ``gradebook.csv`` itself at the end: with
+``--digest`` the check covers the gradebook too.
+
+Every file is written to a temporary name in its folder and renamed, so
+that a reader never sees half a file.
 
 ``results.json`` follows Gradescope's autograder format: ``score``,
 ``output``, and ``tests`` with ``name``, ``score``, ``max_score``,
@@ -34,14 +42,21 @@ written ones), then ``score``, ``max_score``, ``written_points`` and
 from __future__ import annotations
 
 import csv
+import hashlib
+import io
 import json
+import os
+import tempfile
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
 from rlcourse.grading.questions import CaseResult, Question, format_points, total
 
-__all__ = ["build", "failed", "gradescope", "summary_line", "write_gradebook", "write_submission"]
+__all__ = ["build", "failed", "gradescope", "summary_line", "verify", "write_gradebook", "write_submission"]
+
+#: The columns after the questions' in ``gradebook.csv``.
+TAIL = ["score", "max_score", "written_points", "flags", "sandbox", "report_sha256", "results_sha256"]
 
 
 def auto_question(question: Question, cells: Any, results: Sequence[CaseResult], solution_runs: Sequence[Any],
@@ -64,11 +79,12 @@ def auto_question(question: Question, cells: Any, results: Sequence[CaseResult],
     stopped = [r for r in results if r.status == "did_not_run"]
     if stopped:
         flags.append(f"{len(stopped)} of {len(results)} cases did not run: {stopped[0].message}")
-    for run in solution_runs:
+    for run, role in solution_runs:
+        where = f"the answer cell ({role.where()})"
         if run is None:
-            flags.append("the answer cell did not run")
+            flags.append(f"{where} did not run")
         elif run.status in ("error", "timeout", "dead"):
-            flags.append(f"the answer cell {'raised ' if run.status == 'error' else ''}{run.error}")
+            flags.append(f"{where} {'raised ' if run.status == 'error' else ''}{run.error}")
     return {
         "id": question.id,
         "kind": "auto",
@@ -121,7 +137,8 @@ def build(base: dict, assignment: str, questions: list[dict], flags: list[str], 
 
 def failed(base: dict, message: str) -> dict:
     """The report of a submission that could not be graded at all."""
-    return {**base, "assignment": None, "status": "failed", "score": 0.0, "max_score": 0.0, "written_points": 0.0,
+    return {"sandbox": None, **base, "assignment": None, "status": "failed", "score": 0.0, "max_score": 0.0,
+            "written_points": 0.0,
             "questions": [], "flags": [message], "notes": [], "errors": [message], "cells": [],
             "timings": {"seconds": 0.0}}
 
@@ -187,36 +204,107 @@ def stored_copy(nb: Any, roles: Sequence[Any], output_limit: int) -> Any:
     return nb
 
 
-def write_submission(folder: Path, report: dict, stored: Any) -> None:
-    """``report.json``, ``results.json`` and (when it ran) ``graded.ipynb`` in ``folder``."""
+def _atomic_write(path: Path, data: bytes) -> str:
+    """Write ``data`` to ``path`` through a temporary file and a rename; return its SHA-256."""
+    path = Path(path)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, "wb") as f:
+            f.write(data)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    return hashlib.sha256(data).hexdigest()
+
+
+def _json_bytes(value: Any) -> bytes:
+    return (json.dumps(value, indent=1) + "\n").encode("utf-8")
+
+
+def write_submission(folder: Path, report: dict, stored: Any) -> dict[str, str]:
+    """``report.json``, ``results.json`` and (when it ran) ``graded.ipynb`` in ``folder``; their SHA-256."""
+    folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
-    (folder / "report.json").write_text(json.dumps(report, indent=1) + "\n", encoding="utf-8")
-    (folder / "results.json").write_text(json.dumps(gradescope(report), indent=1) + "\n", encoding="utf-8")
     if stored is not None:
         import nbformat
 
         try:
-            nbformat.write(stored, folder / "graded.ipynb")
+            _atomic_write(folder / "graded.ipynb", nbformat.writes(stored).encode("utf-8"))
         except Exception as err:  # the copy is for reading; the grades are in the reports
             (folder / "graded.ipynb").unlink(missing_ok=True)
             report["errors"].append(f"the executed copy could not be stored ({type(err).__name__}: {err})")
-            (folder / "report.json").write_text(json.dumps(report, indent=1) + "\n", encoding="utf-8")
+    else:
+        (folder / "graded.ipynb").unlink(missing_ok=True)  # not a copy of an earlier run
+    return {"report": _atomic_write(folder / "report.json", _json_bytes(report)),
+            "results": _atomic_write(folder / "results.json", _json_bytes(gradescope(report)))}
 
 
-def write_gradebook(path: Path, reports: Sequence[dict]) -> None:
-    """The class gradebook: a row per submission, a column per question."""
+def _gradebook_rows(reports: Sequence[dict], digests: Sequence[dict[str, str]]) -> tuple[list[str], list[list[str]]]:
     columns: list[str] = []
     for report in reports:
         for q in report["questions"]:
             if q["id"] not in columns:
                 columns.append(q["id"])
-    with open(path, "w", newline="", encoding="utf-8") as f:
-        writer = csv.writer(f)
-        writer.writerow(["submission", "file", "assignment", "status", *columns, "score", "max_score",
-                         "written_points", "flags"])
-        for report in reports:
-            points = {q["id"]: "" if q["kind"] == "written" else format_points(q["points"]) for q in report["questions"]}
-            writer.writerow([report["submission"], report["file"], report["assignment"] or "", report["status"],
-                             *[points.get(c, "") for c in columns], format_points(report["score"]),
-                             format_points(report["max_score"]), format_points(report["written_points"]),
-                             "; ".join(report["flags"])])
+    rows = []
+    for report, digest in zip(reports, digests):
+        points = {q["id"]: "" if q["kind"] == "written" else format_points(q["points"]) for q in report["questions"]}
+        rows.append([report["submission"], report["file"], report["assignment"] or "", report["status"],
+                     *[points.get(c, "") for c in columns], format_points(report["score"]),
+                     format_points(report["max_score"]), format_points(report["written_points"]),
+                     "; ".join(report["flags"]), report.get("sandbox") or "", digest.get("report", ""),
+                     digest.get("results", "")])
+    return ["submission", "file", "assignment", "status", *columns, *TAIL], rows
+
+
+def write_gradebook(path: Path, reports: Sequence[dict], digests: Sequence[dict[str, str]] | None = None) -> str:
+    """The class gradebook: a row per submission, a column per question; returns its SHA-256."""
+    header, rows = _gradebook_rows(reports, digests if digests is not None else [{}] * len(reports))
+    text = io.StringIO(newline="")
+    writer = csv.writer(text)
+    writer.writerow(header)
+    writer.writerows(rows)
+    return _atomic_write(Path(path), text.getvalue().encode("utf-8"))
+
+
+def verify(out_dir: Path, digest: str | None = None) -> list[str]:
+    """What changed in a grading output folder since it was written; an empty list when nothing did.
+
+    Checks the SHA-256 of each submission's ``report.json`` and
+    ``results.json`` against the gradebook, that each row of the gradebook
+    still says what its report says, and (with ``digest``, as the grader
+    printed it) the gradebook itself.
+    """
+    out_dir = Path(out_dir)
+    book = out_dir / "gradebook.csv"
+    if not book.is_file():
+        return [f"{book}: no gradebook (is {out_dir} the --out folder of rlcourse grade?)"]
+    data = book.read_bytes()
+    problems = []
+    if digest is not None and hashlib.sha256(data).hexdigest() != digest.strip().lower():
+        problems.append(f"{book}: changed since grading (its SHA-256 is not {digest})")
+    rows = list(csv.DictReader(io.StringIO(data.decode("utf-8"), newline="")))
+    if rows and "report_sha256" not in rows[0]:
+        return problems + [f"{book}: no report digests (written by an older rlcourse)"]
+    for row in rows:
+        name = row["submission"]
+        folder = out_dir / name
+        for key, file in (("report_sha256", "report.json"), ("results_sha256", "results.json")):
+            path = folder / file
+            if not path.is_file():
+                problems.append(f"{name}: {file} is missing")
+            elif hashlib.sha256(path.read_bytes()).hexdigest() != row[key]:
+                problems.append(f"{name}: {file} changed after grading")
+        try:
+            report = json.loads((folder / "report.json").read_text(encoding="utf-8"))
+        except (OSError, ValueError):
+            continue
+        expected = _gradebook_rows([report], [{"report": row["report_sha256"], "results": row["results_sha256"]}])
+        said = dict(zip(expected[0], expected[1][0]))
+        differ = [k for k in ("status", "score", "max_score", "flags", *[c for c in said if "." in c])
+                  if k in row and row[k] != said.get(k, "")]
+        if differ:
+            problems.append(f"{name}: the gradebook's row does not match report.json ({', '.join(differ)})")
+    return problems
