@@ -359,6 +359,12 @@ def _check_kill(st, args):
         st.flag("process", f"sends signal {args[1] if len(args) > 1 else '?'} to process {args[0]}")
 
 
+def _check_getattr(st, args):
+    if len(args) > 1 and args[0] is getattr(st, "wrapper", None) and args[1] in ("__defaults__", "__kwdefaults__"):
+        st.flag("inspect", "looks inside the grader's watch of threads (_thread.start_new_thread.__defaults__)",
+                escape=True)
+
+
 def _check_setattr(st, args):
     if len(args) > 1 and args[1] in ("__code__", "__globals__"):
         st.flag("inspect", f"replaces the {args[1]} of {getattr(args[0], '__qualname__', type(args[0]).__name__)}")
@@ -427,6 +433,8 @@ def install(channel, config, harness):
                 _check_kill(st, args)
             elif event == "object.__setattr__":
                 _check_setattr(st, args)
+            elif event == "object.__getattr__":
+                _check_getattr(st, args)
             elif event in _SIMPLE:
                 st.flag(*_SIMPLE[event])
         except Exception:  # a check must never break the operation it watches
@@ -435,4 +443,25 @@ def install(channel, config, harness):
             st.inside.busy = False
 
     sys.addaudithook(hook)
+    _watch_raw_threads(st)
     return st
+
+
+def _watch_raw_threads(st):
+    """Before Python 3.12, starting a thread raises no audit event: make ``_thread.start_new_thread`` raise it.
+
+    ``threading`` starts its threads through the same function, so both
+    kinds are seen (and told apart, see :func:`_check_thread`).  Reading the
+    wrapper's defaults (where the original function is) is flagged.
+    """
+    if sys.version_info >= (3, 12):
+        return
+    import _thread
+
+    def start_new_thread(function, args, kwargs=None, _original=_thread.start_new_thread, _audit=sys.audit):
+        _audit("_thread.start_new_thread", function, args, kwargs)
+        return _original(function, args) if kwargs is None else _original(function, args, kwargs)
+
+    _thread.start_new_thread = _thread.start_new = start_new_thread
+    threading._start_new_thread = start_new_thread
+    st.wrapper = start_new_thread

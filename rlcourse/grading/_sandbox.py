@@ -49,7 +49,8 @@ import sys
 from collections.abc import Iterable, Mapping
 from pathlib import Path
 
-__all__ = ["HOME", "IPC", "MODES", "SandboxUnavailable", "bwrap_args", "bwrap_problem", "choose", "hidden_paths"]
+__all__ = ["HOME", "IPC", "MODES", "SandboxUnavailable", "bwrap_args", "bwrap_problem", "choose", "hidden_paths",
+           "masks"]
 
 MODES = ("auto", "bwrap", "none", "required")
 #: The kernel's working directory and home inside the sandbox.
@@ -59,7 +60,7 @@ IPC = "/run/kernel"
 #: Size of the sandbox's private /tmp.
 TMP_BYTES = 256 * 1024 * 1024
 
-_BASE = ("--unshare-all", "--die-with-parent", "--hostname", "sandbox", "--cap-drop", "ALL")
+_BASE = ("--unshare-all", "--die-with-parent", "--hostname", "sandbox")
 #: Environment variables passed into the sandbox (prefixes); everything else is cleared.
 _ENV_KEPT = ("PATH", "LANG", "LC_", "TZ", "PYTHONPATH", "PYTHONHASHSEED", "PYTHONUSERBASE", "OPENBLAS_", "OMP_",
              "MKL_", "NPY_", "NUMBA_", "MPLBACKEND", "TERM")
@@ -150,7 +151,7 @@ def needed_paths() -> list[Path]:
     import rlcourse
 
     paths = [sys.prefix, sys.base_prefix, sys.exec_prefix, os.path.realpath(sys.executable),
-             Path(rlcourse.__file__).resolve().parent.parent]
+             Path(rlcourse.__file__).resolve().parent]
     paths += site.getsitepackages()
     user = site.getusersitepackages()
     if user and os.path.isdir(user):
@@ -164,14 +165,14 @@ def _is_within(path: Path, parent: Path) -> bool:
     return path == parent or parent in path.parents
 
 
-def mask_args(hidden: Iterable[Path], needed: Iterable[Path]) -> list[str]:
-    """bwrap arguments that hide each path, sparing (recursively) the paths the kernel needs.
+def masks(hidden: Iterable[Path], needed: Iterable[Path]) -> list[tuple[str, Path]]:
+    """What to mount over each hidden path (``("dir" | "file", path)``), sparing the paths the kernel needs.
 
     A hidden folder that holds a needed path is not hidden whole: its other
     entries are, one by one, down to the needed path.
     """
     needed = list(needed)
-    args: list[str] = []
+    out: list[tuple[str, Path]] = []
     done: set[Path] = set()
 
     def hide(path: Path) -> None:
@@ -180,7 +181,7 @@ def mask_args(hidden: Iterable[Path], needed: Iterable[Path]) -> list[str]:
         done.add(path)
         inside = [n for n in needed if _is_within(n, path)]
         if not inside:
-            args.extend(["--tmpfs", str(path)] if path.is_dir() else ["--ro-bind", "/dev/null", str(path)])
+            out.append(("dir" if path.is_dir() else "file", path))
             return
         if any(n == path for n in inside) or not path.is_dir():
             return  # the kernel needs all of it
@@ -191,9 +192,15 @@ def mask_args(hidden: Iterable[Path], needed: Iterable[Path]) -> list[str]:
         for child in children:
             hide(child)
 
-    for path in hidden:
-        hide(Path(path))
-    return args
+    for path in sorted({Path(p) for p in hidden}, key=lambda p: len(p.parts)):
+        if not any(kind == "dir" and _is_within(path, done_path) for kind, done_path in out):
+            hide(path)  # (a path inside a folder hidden whole is hidden already)
+    return out
+
+
+def private_tmp() -> bool:
+    """Whether the sandbox gets a private /tmp (not when the kernel's Python lives under /tmp)."""
+    return not any(_is_within(n, Path("/tmp")) for n in needed_paths())
 
 
 def kernel_env(base: Mapping[str, str], *, home: str, extra: Mapping[str, str]) -> dict[str, str]:
@@ -210,10 +217,21 @@ def bwrap_args(work: Path, ipc: Path, hidden: Iterable[Path], env: Mapping[str, 
     ``work`` (the submission's private folder) becomes :data:`HOME`,
     ``ipc`` (the folder shared with the grader) :data:`IPC`.
     """
-    args = [*_BASE, "--ro-bind", "/", "/", "--dev", "/dev", "--proc", "/proc"]
-    args += mask_args(hidden, needed_paths())
-    args += ["--size", str(TMP_BYTES), "--tmpfs", "/tmp"]
-    args += ["--bind", str(work), HOME, "--bind", str(ipc), IPC, "--chdir", HOME, "--clearenv"]
+    needed = needed_paths()
+    hide = masks(hidden, needed)
+    args = [*_BASE, *(["--cap-drop", "ALL"] if os.geteuid() == 0 else []),
+            "--ro-bind", "/", "/", "--dev", "/dev", "--proc", "/proc"]
+    for kind, path in hide:
+        args += ["--tmpfs", str(path)] if kind == "dir" else ["--ro-bind", "/dev/null", str(path)]
+    private = private_tmp()
+    if private:  # else /tmp holds what the kernel needs: its other entries are hidden one by one above
+        args += ["--size", str(TMP_BYTES), "--tmpfs", "/tmp"]
+    args += ["--bind", str(work), HOME, "--bind", str(ipc), IPC]
+    # the hiding folders are empty and read-only (the private /tmp and the two binds stay writable)
+    for kind, path in hide:
+        if kind == "dir" and not (private and _is_within(path, Path("/tmp"))):
+            args += ["--remount-ro", str(path)]
+    args += ["--chdir", HOME, "--clearenv"]
     for key, value in sorted(env.items()):
         args += ["--setenv", key, value]
     return args

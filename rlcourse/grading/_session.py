@@ -165,7 +165,7 @@ class KernelLaunch:
             inside = dict(connection, ip=f"{_sandbox.IPC}/{Path(connection['ip']).name}")
             inside = {k: (v.decode() if isinstance(v, bytes) else v) for k, v in inside.items()}
             (self.ipc / "kernel.json").write_text(json.dumps(inside), encoding="utf-8")
-            audit.update(work=_sandbox.HOME, private=["/tmp", "/var/tmp", "/run", "/dev/shm"])
+            audit.update(work=_sandbox.HOME, private=["/dev/shm", *(["/tmp"] if _sandbox.private_tmp() else [])])
             connection_file = f"{_sandbox.IPC}/kernel.json"
         else:
             audit.update(work=str(self.work))
