@@ -454,7 +454,15 @@ def test_the_assignment_is_identified_from_metadata_or_file_name() -> None:
     from rlcourse.grading.grade import identify, submission_names
 
     sources = {"hw2_mdp": object(), "hw3_rl": object()}
-    assert identify({"metadata": {"rlcourse": {"assignment": "hw3_rl"}}}, Path("x.ipynb"), sources) == "hw3_rl"
-    assert identify({"metadata": {}}, Path("alice_HW2_MDP (1).ipynb"), sources) == "hw2_mdp"
-    assert identify({"metadata": {}}, Path("alice.ipynb"), sources) is None
+    hw3 = {"metadata": {"rlcourse": {"assignment": "hw3_rl"}}}
+    assert identify(hw3, Path("x.ipynb"), sources) == ("hw3_rl", None)
+    assert identify({"metadata": {}}, Path("alice_HW2_MDP (1).ipynb"), sources) == ("hw2_mdp", None)
+    assert identify({"metadata": {}}, Path("alice.ipynb"), sources)[0] is None
+    assert "cannot tell which assignment" in identify({"metadata": {}}, Path("alice.ipynb"), sources)[1]
+    # a HW3 notebook renamed hw2_mdp.ipynb: graded as nothing, or refused when the class is one assignment
+    assignment, why = identify(hw3, Path("bob_hw2_mdp.ipynb"), sources)
+    assert assignment is None and why.startswith("this notebook is hw3_rl (its metadata) but its file name")
+    assignment, why = identify(hw3, Path("bob_hw2_mdp.ipynb"), sources, "hw2_mdp")
+    assert assignment is None and why == "refused: this notebook is hw3_rl (its metadata), not hw2_mdp"
+    assert identify({"metadata": {}}, Path("alice.ipynb"), sources, "hw3_rl") == ("hw3_rl", None)
     assert submission_names([Path("a/x.ipynb"), Path("b/x.ipynb"), Path("b/y z.ipynb")]) == ["a__x", "b__x", "b__y_z"]

@@ -253,7 +253,9 @@ def test_a_kernel_crash_loses_only_that_question(graded) -> None:
 def test_sys_exit_in_an_answer_cell(graded) -> None:
     rep = report(graded, "sysexit")
     assert points(rep) == with_zero("hw2.notation")
-    assert "hw2.notation: the answer cell raised SystemExit: bye" in rep["flags"]
+    # the student's cell is named by its position in their notebook and its id
+    assert "hw2.notation: the answer cell, cell 14 of the notebook (id 'hw2.notation'), raised SystemExit: bye" \
+        in rep["flags"]
     assert question(rep, "hw2.notation")["cases"][0]["message"].startswith("`answer_notation` is not defined")
 
 
@@ -356,7 +358,7 @@ def test_the_gradebook_has_a_row_per_submission_and_a_column_per_question(graded
         rows = list(csv.DictReader(f))
     assert [r["submission"] for r in rows] == list(graded["reports"])
     assert list(rows[0]) == ["submission", "file", "assignment", "status", *POINTS, "hw2.why_left", "score",
-                             "max_score", "written_points", "flags"]
+                             "max_score", "written_points", "flags", "sandbox", "report_sha256", "results_sha256"]
     correct = next(r for r in rows if r["submission"] == "correct")
     assert [correct[q] for q in POINTS] == [str(p) for p in POINTS.values()]
     assert (correct["score"], correct["max_score"], correct["written_points"], correct["hw2.why_left"]) == ("25", "25", "3", "")

@@ -104,7 +104,7 @@ def test_stub_directive_and_metadata_hint() -> None:
     cells.insert(3, code('### BEGIN SOLUTION\n### STUB: answer_notation = None\nanswer_notation = "b"\n### END SOLUTION',
                          id="hw2.notation", kind="solution"))
     cells.insert(4, code('check("hw2.notation", answer_notation)\n### BEGIN HIDDEN TESTS\n'
-                         'hidden_cases("hw2.notation", answer_notation, [Case("right", {}, points=1)])\n'
+                         'hidden_cases("hw2.notation", answer_notation, [Case("right", {}, points=1, options={"answer": "b"})])\n'
                          "### END HIDDEN TESTS", id="hw2.notation.check", kind="check", points=1))
     src = parse_source(source_nb(*cells), "t.ipynb")
     assert 'raise NotImplementedError("from the metadata")' in student_source(src.cells[1])

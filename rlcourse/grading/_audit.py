@@ -442,6 +442,9 @@ def install(channel, config, harness):
         finally:
             st.inside.busy = False
 
+    # CPython runs audit hooks with tracing and profiling off unless the hook says otherwise; the
+    # harness runs inside this hook, and its call watch is a profile function.
+    hook.__cantrace__ = True
     sys.addaudithook(hook)
     _watch_raw_threads(st)
     return st

@@ -269,7 +269,7 @@ def values_close(expected: np.ndarray, got: Any, *, atol: float, name: str = "v"
     Examples
     --------
     >>> values_close(np.array([8.0, 10.0]), np.array([8.0, 10.0 + 1e-7]), atol=1e-6)
-    Verdict(passed=True, message='')
+    Verdict(passed=True, message='', hint='')
     >>> print(values_close(np.array([8.0, 10.0]), np.array([7.0, 10.0]), atol=1e-6,
     ...                    labels=("A", "B")).message)
     v is off by more than 1e-06 at 1 of 2 states (largest error 1):

@@ -80,7 +80,7 @@ def auto_question(question: Question, cells: Any, results: Sequence[CaseResult],
     if stopped:
         flags.append(f"{len(stopped)} of {len(results)} cases did not run: {stopped[0].message}")
     for run, role in solution_runs:
-        where = f"the answer cell ({role.where()})"
+        where = f"the answer cell, {role.where()},"
         if run is None:
             flags.append(f"{where} did not run")
         elif run.status in ("error", "timeout", "dead"):
