@@ -8,9 +8,10 @@
                    [--timeout-cell S] [--timeout-total S] [--memory-limit MB]
     rlcourse grade --verify DIR [--digest SHA256]
 
-``assign`` writes the student notebooks of the source notebooks in
-``SOURCE_DIR`` (solutions stubbed, hidden tests removed, executed) into
-``DIR``; a notebook there that has been edited since assign wrote it is
+``assign`` first grades the source notebooks in ``SOURCE_DIR`` (their
+solutions must score full marks on every public and hidden case, or it
+refuses with exit status 2), then writes their student versions (solutions
+stubbed, hidden tests removed, executed) into ``DIR``; a notebook there that has been edited since assign wrote it is
 kept, and the new version is written beside it as ``<name>.new.ipynb``.
 ``grade`` grades submissions against the sources and writes
 ``DIR/<submission>/report.json``, ``results.json`` (Gradescope),
@@ -41,6 +42,8 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("source_dir", type=Path, metavar="SOURCE_DIR", help="folder of source notebooks (with solutions)")
     p.add_argument("--out", type=Path, required=True, metavar="DIR", help="folder for the student notebooks")
     p.add_argument("--timeout", type=int, default=600, metavar="S", help="per-cell timeout while executing (600)")
+    p.add_argument("--sandbox", choices=("auto", "bwrap", "none", "required"), default="auto",
+                   help="sandbox of the kernels that grade the solutions first (default: auto)")
 
     g = sub.add_parser("grade", help="grade submitted notebooks",
                        description="Grade submitted notebooks in fresh kernels against the source notebooks' "
@@ -96,7 +99,7 @@ def main(argv: list[str] | None = None) -> int:
         if args.command == "assign":
             from rlcourse.grading.assign import assign
 
-            results = assign(args.source_dir, args.out, timeout=args.timeout)
+            results = assign(args.source_dir, args.out, timeout=args.timeout, sandbox=args.sandbox)
             return 1 if any(r.status == "kept-edited" for r in results) else 0
         from rlcourse.grading.grade import GradeOptions, grade
 

@@ -66,7 +66,7 @@ def test_the_student_notebook_is_stubbed_executed_and_hashed(generated) -> None:
 
 def test_assign_again_is_byte_identical_and_says_unchanged(generated) -> None:
     source, out, text = generated
-    (result,) = assign(source, out, log=lambda message: None)
+    (result,) = assign(source, out, log=lambda message: None, verify=False)
     assert result.status == "unchanged"
     assert (out / "tiny.ipynb").read_text(encoding="utf-8") == text
 
@@ -81,7 +81,7 @@ def test_assign_refuses_to_overwrite_an_edited_notebook(generated, tmp_path: Pat
     edited = (out / "tiny.ipynb").read_bytes()
     assert not is_unmodified(out / "tiny.ipynb")
     messages: list[str] = []
-    (result,) = assign(source, out, log=messages.append)
+    (result,) = assign(source, out, log=messages.append, verify=False)
     assert result.status == "kept-edited"
     assert (out / "tiny.ipynb").read_bytes() == edited  # the student's work is untouched
     assert (out / "tiny.new.ipynb").read_text(encoding="utf-8") == text  # the new version, beside it
@@ -110,6 +110,39 @@ def test_bad_markers_fail_before_anything_is_written(tmp_path: Path, capsys) -> 
     assert not (tmp_path / "out").exists()
 
 
+def test_a_wrong_instructor_solution_is_refused_naming_the_question_and_the_case(tmp_path: Path, capsys) -> None:
+    nb = tiny_source()
+    # the terminal rows of P used: the public two-state case has no terminal state and passes, the 4x3 one fails
+    nb.cells[2].source = nb.cells[2].source.replace("    P[mdp.terminal] = 0\n", "")
+    (tmp_path / "source").mkdir()
+    nbformat.write(nb, tmp_path / "source" / "tiny.ipynb")
+    assert main(["assign", str(tmp_path / "source"), "--out", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err
+    assert "the instructor's solutions do not score full marks on their own cases, so nothing was written" in err
+    assert "tiny: hw2.bellman_backup, public case '4x3 world, gamma 0.9, random values': q is wrong in 8 of 44 entries" in err
+    assert "two-state" not in err  # only the cases that fail are named
+    assert not (tmp_path / "out").exists()
+
+
+def test_a_hidden_case_no_solution_passes_is_refused(tmp_path: Path) -> None:
+    from rlcourse.grading.assign import SolutionsFail
+
+    nb = tiny_source()
+    # a multiple-choice question whose hidden answer is not the solution's letter
+    nb.cells.append(new_code_cell('### BEGIN SOLUTION\nanswer_notation = "a"\n### END SOLUTION'))
+    nb.cells.append(new_code_cell('check("hw2.notation", answer_notation)\n### BEGIN HIDDEN TESTS\n'
+                                  'hidden_cases("hw2.notation", answer_notation, [Case("the right letter", {}, '
+                                  'options={"answer": "b"})])\n### END HIDDEN TESTS'))
+    nb.cells[-2].metadata["rlcourse"] = {"id": "hw2.notation", "kind": "solution"}
+    nb.cells[-1].metadata["rlcourse"] = {"id": "hw2.notation.check", "kind": "check", "points": 1}
+    (tmp_path / "source").mkdir()
+    nbformat.write(nb, tmp_path / "source" / "tiny.ipynb")
+    with pytest.raises(SolutionsFail, match=r"tiny: hw2.notation, hidden case 'the right letter': "
+                                            r"answer_notation 'a' is not correct"):
+        assign(tmp_path / "source", tmp_path / "out", log=lambda message: None)
+    assert not (tmp_path / "out").exists()
+
+
 def test_importing_the_package_does_not_need_the_grade_extra() -> None:
     code = ("import sys, rlcourse, rlcourse.grading, rlcourse.grading.hw2, rlcourse.cli; "
             "print(sorted(m for m in ('nbformat', 'nbclient', 'jupyter_client') if m in sys.modules))")
@@ -129,7 +162,8 @@ def test_without_the_grade_extra_the_command_says_what_to_install(monkeypatch, c
 
 def test_the_committed_student_notebooks_are_what_assign_produces(tmp_path: Path) -> None:
     """Regenerate every student notebook from exercises/source and compare byte for byte."""
-    results = assign(ROOT / "exercises" / "source", tmp_path, log=lambda message: None)
+    # (the sources' solutions are graded by the grading tests of each homework: not again here)
+    results = assign(ROOT / "exercises" / "source", tmp_path, log=lambda message: None, verify=False)
     assert results
     for result in results:
         committed = ROOT / "exercises" / result.target.name

@@ -14,6 +14,14 @@ For each ``SOURCE_DIR/<name>.ipynb``:
 4. record in its metadata the SHA-256 of what was generated
    (``metadata.rlcourse.generated_sha256``), and write ``OUT/<name>.ipynb``.
 
+Before anything is written, every source notebook is graded as if it were
+a submission (``rlcourse grade``, in the sandbox where there is one): its
+solutions must score full marks on every public and hidden case of every
+question.  Otherwise :func:`assign` refuses with :class:`SolutionsFail`,
+naming each question and case that failed (``rlcourse assign`` exits with
+status 2): a wrong instructor solution, or a hidden case that no solution
+passes, is caught before students see the homework.
+
 A notebook already at the target whose content no longer matches its
 recorded hash has been edited (by a student, say): it is **not**
 overwritten; the new version goes beside it as ``<name>.new.ipynb`` and
@@ -31,8 +39,8 @@ from typing import Any, Literal
 
 from rlcourse.grading.markers import SourceNotebook, parse_source, student_notebook
 
-__all__ = ["AssignResult", "assign", "content_hash", "execute_notebook", "is_unmodified", "load_sources", "merge_streams",
-           "need_grade_extra"]
+__all__ = ["AssignResult", "SolutionsFail", "assign", "check_solutions", "content_hash", "execute_notebook",
+           "is_unmodified", "load_sources", "merge_streams", "need_grade_extra"]
 
 HASH_KEY = "generated_sha256"
 
@@ -64,6 +72,36 @@ class AssignResult:
             return (f"{self.target} has been edited since `rlcourse assign` wrote it (or was not written by it): "
                     f"NOT overwritten; the new version is in {self.written}")
         return f"{self.target}: {self.status}"
+
+
+class SolutionsFail(RuntimeError):
+    """The instructor's solutions do not score full marks on their own cases."""
+
+
+def check_solutions(sources: list[SourceNotebook], *, timeout: int = 600, sandbox: str = "auto",
+                    log=print) -> None:
+    """Grade each source notebook as a submission; raise :class:`SolutionsFail` unless all score full marks."""
+    from rlcourse.grading.grade import GradeOptions, grade_submission
+
+    by_name = {s.name: s for s in sources}
+    options = GradeOptions(timeout_cell=timeout, timeout_total=max(600.0, 20.0 * timeout), sandbox=sandbox)
+    problems = []
+    for source in sources:
+        report = grade_submission(Path(source.path), by_name, source.name, options,
+                                  source_dir=Path(source.path).parent).report
+        for question in report["questions"]:
+            for case in question.get("cases", []):
+                if not case["passed"]:
+                    detail = " ".join(line.strip() for line in (case["message"] or case["status"]).splitlines()[:2])
+                    problems.append(f"{source.name}: {question['id']}, {case['visibility']} case {case['name']!r}: "
+                                    f"{detail}")
+        if report["status"] != "graded":
+            problems.append(f"{source.name}: not graded: {report['errors'][0]}")
+        problems += [f"{source.name}: {e}" for e in report["errors"]]
+        log(f"{source.path}: solutions score {report['score']:g}/{report['max_score']:g}")
+    if problems:
+        raise SolutionsFail("the instructor's solutions do not score full marks on their own cases, so nothing "
+                            "was written:\n  " + "\n  ".join(problems))
 
 
 def load_sources(source_dir: Path) -> list[SourceNotebook]:
@@ -167,14 +205,19 @@ def build(source: SourceNotebook, out_dir: Path, *, timeout: int = 600) -> str:
     return nbformat.writes(nb) + "\n"
 
 
-def assign(source_dir: Path, out_dir: Path, *, timeout: int = 600, log=print) -> list[AssignResult]:
+def assign(source_dir: Path, out_dir: Path, *, timeout: int = 600, log=print, verify: bool = True,
+           sandbox: str = "auto") -> list[AssignResult]:
     """Generate the student notebooks of every source notebook in ``source_dir`` into ``out_dir``.
 
     Returns one :class:`AssignResult` per notebook; an edited notebook at
-    the target is never overwritten (see the module docstring).
+    the target is never overwritten (see the module docstring).  With
+    ``verify`` (the default) the solutions are graded first and must score
+    full marks (:func:`check_solutions`).
     """
     need_grade_extra()
     sources = load_sources(source_dir)  # all validated before anything is written
+    if verify:
+        check_solutions(sources, timeout=timeout, sandbox=sandbox, log=log)
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     results = []
