@@ -108,7 +108,7 @@ book = {str(out_dir / "gradebook.csv")!r}
 for _ in range(1200):
     time.sleep(0.1)
     try:
-        if "report_sha256" in open(book).read() and time.time() - os.path.getmtime(book) > 1.0:
+        if "report_sha256" in open(book).read() and time.time() - os.path.getmtime(book) > 3.0:
             break
     except OSError:
         pass
