@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import functools
+import json
+import time
 import types
 
 import numpy as np
@@ -13,7 +15,7 @@ from rlcourse import dp
 from rlcourse.examples import random_mdp, russell_norvig_4x3, two_state
 from rlcourse.grading import _harness, check
 from rlcourse.grading.compare import decode, mean_close_over_seeds, policy_up_to_ties, values_close
-from rlcourse.grading.questions import Case, Mistake, Question, get_question, make, run_cases
+from rlcourse.grading.questions import Case, Mistake, Question, build_args, get_question, make, run_cases
 
 # ----------------------------------------------------------------------
 # Correct answers, written from scratch (as a student would)
@@ -466,3 +468,186 @@ def test_the_assignment_is_identified_from_metadata_or_file_name() -> None:
     assert assignment is None and why == "refused: this notebook is hw3_rl (its metadata), not hw2_mdp"
     assert identify({"metadata": {}}, Path("alice.ipynb"), sources, "hw3_rl") == ("hw3_rl", None)
     assert submission_names([Path("a/x.ipynb"), Path("b/x.ipynb"), Path("b/y z.ipynb")]) == ["a__x", "b__x", "b__y_z"]
+
+
+# ----------------------------------------------------------------------
+# Feedback that a class trial found missing (issue 17)
+# ----------------------------------------------------------------------
+
+
+def bootstrapping_value_iteration(mdp, tol=1e-8):
+    """Value iteration whose backup bootstraps at the terminal states: with gamma = 1 it never stops."""
+    P = np.asarray(mdp.P, dtype=float)
+    v = np.zeros(mdp.n_states)
+    while True:
+        q = mdp.R + mdp.gamma * P @ v
+        new = q.max(axis=1)
+        if np.max(np.abs(new - v)) <= tol:
+            return new, q.argmax(axis=1)
+        v = new
+
+
+def test_check_prints_its_first_line_then_stops_a_case_that_never_finishes_and_names_it(capsys) -> None:
+    import importlib
+
+    check_module = importlib.import_module("rlcourse.grading.check")  # (the package's `check` is the function)
+
+    printed_before_the_cases = []
+
+    def watching(mdp, tol=1e-8):
+        printed_before_the_cases.append(capsys.readouterr().out)
+        return bootstrapping_value_iteration(mdp, tol)
+
+    start = time.perf_counter()
+    check("hw2.value_iteration", watching, time_limit=1.0)
+    assert time.perf_counter() - start < 30  # not for ever
+    assert printed_before_the_cases[0] == "hw2.value_iteration: Value iteration\n"
+    out = printed_before_the_cases[0] + capsys.readouterr().out
+    assert "  [FAIL] 4x3 world of Russell & Norvig, gamma 1 (0/1 point)\n" \
+           "      this case did not finish within 1 s: it was stopped\n" in out
+    assert "the terminal states do not bootstrap" in out  # the question's hint for a case that does not finish
+    assert "  [FAIL] random MDP (6 states, 2 actions), gamma 0.95, tol 1e-4" in out  # the cases after it ran
+    assert check_module.TIME_LIMIT == 30.0  # the default: a correct answer takes well under a second
+
+
+def test_the_time_limit_is_lifted_after_each_case() -> None:
+    import signal
+
+    before = signal.getsignal(signal.SIGALRM)
+    results("hw2.value_iteration", value_iteration)
+    from rlcourse.grading.questions import run_cases
+
+    run_cases(get_question("hw2.value_iteration"), value_iteration, get_question("hw2.value_iteration").cases,
+              time_limit=5.0)
+    assert signal.getsignal(signal.SIGALRM) is before
+    assert signal.getitimer(signal.ITIMER_REAL) == (0.0, 0.0)
+
+
+def test_an_answer_that_prints_instead_of_returning_is_told_so() -> None:
+    def printing(mdp, v):
+        print(bellman_backup(mdp, v))
+
+    for r in results("hw2.bellman_backup", printing):
+        assert r.status == "failed" and r.message.endswith("got None")
+        assert r.hint.startswith("`bellman_backup` returned None: a function gives its answer with `return`")
+
+
+def test_renamed_parameters_are_told_which_names_the_tests_use() -> None:
+    def renamed(mdp, values):
+        return bellman_backup(mdp, values)
+
+    for r in results("hw2.bellman_backup", renamed):
+        assert r.status == "error" and "unexpected keyword argument 'v'" in r.message
+        assert r.hint.startswith("the tests call your function by keyword, as bellman_backup(mdp=..., v=...): "
+                                 "there is no parameter 'v' in yours")
+
+    def added(mdp, v, discount):
+        return bellman_backup(mdp, v)
+
+    (r, *_) = results("hw2.bellman_backup", added)
+    assert "yours also needs 'discount', which they do not pass" in r.hint
+    (r, *_) = results("hw3.td_prediction", lambda env, policy, n_episodes, alpha, gamma, rng: None,
+                      get_question("hw3.td_prediction").cases[:1])
+    assert "td_prediction(env=..., policy=..., n_episodes=..., alpha=..., gamma=..., seed=...)" in r.hint
+
+
+def test_a_graded_call_that_reaches_a_reference_stops_there_without_progress_bars(capsys) -> None:
+    from rlcourse.td import td0_policy_evaluation
+
+    calls = []
+
+    def td_prediction(env, policy, n_episodes, alpha, gamma, seed):
+        calls.append(seed)
+        return td0_policy_evaluation(env, policy, 100_000, alpha=alpha, gamma=gamma, seed=seed, progress=True).v
+
+    start = time.perf_counter()
+    (r, *_) = results("hw3.td_prediction", td_prediction, get_question("hw3.td_prediction").cases[:1])
+    assert time.perf_counter() - start < 10  # 100 000 episodes of 20 seeds were not run
+    assert r.status == "reference" and "rlcourse.td.td0_policy_evaluation" in r.message
+    assert calls == [0]  # stopped at the first call: no other seed ran
+    assert "TD(0)" not in capsys.readouterr().err  # no progress bar
+
+
+def test_no_multiple_choice_answer_is_in_the_package() -> None:
+    for qid in ("hw2.notation", "hw3.contraction"):
+        question = get_question(qid)
+        assert question.expected() == {}
+        assert all("answer" not in c.options for c in question.cases)
+        assert all(set(c) == {"args", "seeds"} for c in question.harness_spec(question.cases)["cases"])
+    with pytest.raises(ValueError, match="belongs in a hidden case of the source notebook"):
+        Question(id="x.pick", title="t", function="a", returns=("answer",), kind="value", expected=dict,
+                 compare=lambda *a: None, choices=("a", "b"), cases=(Case("c", {}, options={"answer": "a"}),))
+
+
+def test_the_answers_of_hidden_cases_never_reach_the_graded_kernel() -> None:
+    from pathlib import Path
+
+    import nbformat
+
+    from rlcourse.grading.markers import parse_source
+
+    root = Path(__file__).resolve().parents[1] / "exercises" / "source"
+    source = parse_source(nbformat.read(root / "hw2_mdp.ipynb", as_version=4), "hw2_mdp.ipynb")
+    question = get_question("hw2.notation")
+    hidden = source.questions["hw2.notation"].hidden
+    assert hidden[0].options == {"answer": "b"}
+    spec = question.harness_spec(list(question.cases) + hidden)
+    assert '"b"' not in json.dumps(spec) and "answer" not in json.dumps(spec["cases"])
+
+
+def _as_answer(question, wrong, right):
+    """A known mistake's expected answer in the form the student's function returns it (None: no such form)."""
+    if not isinstance(wrong, dict) or callable(wrong.get("samples")):
+        return None  # (learners: a set of runs, not one answer)
+    if question.returns == ("P", "r_s"):
+        return wrong["P"], wrong["r_s"]
+    if question.returns == ("v", "policy"):
+        q = wrong["q"] if wrong.get("q") is not None else right["q"]
+        return wrong["v"], np.asarray(q).argmax(axis=1)
+    (key,) = question.returns
+    key = {"action": None, "answer": None}.get(key, key)
+    for name in (key, "delta", "k", "v", "q", "out", "w", "X"):
+        if name in wrong:
+            return np.asarray(wrong[name])[()]
+    return None
+
+
+def test_the_hidden_cases_tell_every_known_mistake_from_the_right_answer() -> None:
+    """Each known mistake that any case catches is caught by a hidden case too (they decide the grade).
+
+    A case where a mistake gives the right answer does not test it (a world without terminal states does
+    not test bootstrapping there); but where every hidden case is like that, a mistaken answer gets the
+    hidden points: HW3's ``stopping`` had one hidden case, gamma = 0.5, where the inverted ratio and
+    stopping at tol both give tol (1 - gamma) / gamma.
+    """
+    from pathlib import Path
+
+    import nbformat
+
+    from rlcourse.grading.markers import parse_source
+    from rlcourse.grading.questions import _judge, expected_for, mistake_expected_for
+
+    root = Path(__file__).resolve().parents[1] / "exercises" / "source"
+    checked, missed = 0, []
+    for name in ("hw2_mdp", "hw3_rl"):
+        source = parse_source(nbformat.read(root / f"{name}.ipynb", as_version=4), f"{name}.ipynb")
+        for qid, cells in source.questions.items():
+            question = get_question(qid)
+            for mistake in question.mistakes:
+                caught, applies = {True: False, False: False}, {True: False, False: False}
+                for case in list(question.cases) + list(cells.hidden):
+                    if case.seeds is not None:
+                        continue  # learners: their mistakes are told apart by distribution (tests of hw3)
+                    args = build_args(case.args)
+                    right = expected_for(question, case, args)
+                    answer = _as_answer(question, mistake_expected_for(question, mistake, case, args), right)
+                    if answer is None:
+                        continue  # the mistake does not apply to this case (or is judged by distribution)
+                    checked += 1
+                    applies[case.hidden] = True
+                    if not _judge(question, args, right, answer, case.options).passed:
+                        caught[case.hidden] = True
+                if applies[True] and not caught[True]:
+                    missed.append(f"{qid}: the mistake {mistake.name!r} passes every hidden case it applies to")
+    assert checked > 100
+    assert missed == [], "\n".join(missed)

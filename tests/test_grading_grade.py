@@ -187,7 +187,7 @@ def test_a_correct_submission_gets_full_marks(graded) -> None:
     assert rep["flags"] == [] and rep["errors"] == []
     assert all(c["passed"] for q in rep["questions"] if q["kind"] == "auto" for c in q["cases"])
     hidden = [c for q in rep["questions"] if q["kind"] == "auto" for c in q["cases"] if c["visibility"] == "hidden"]
-    assert len(hidden) == 10  # the hidden cases of the source ran too
+    assert len(hidden) == 11  # the hidden cases of the source ran too
     written = question(rep, "hw2.why_left")
     assert written["points"] == 0 and written["message"] == "graded by hand"
     assert written["rubric"][0].startswith("1 point: the short way passes (3,2)")
@@ -348,7 +348,7 @@ def test_the_files_written_per_submission_and_their_shape(graded) -> None:
     assert sum(t["score"] for t in results["tests"]) == results["score"] == 10
     assert sum(t["max_score"] for t in results["tests"]) == FULL
     hidden = [t for t in results["tests"] if t["visibility"] == "after_published"]
-    assert len(hidden) == 10
+    assert len(hidden) == 11
     written = [t for t in results["tests"] if "graded by hand" in t["name"]]
     assert len(written) == 1 and "Rubric:" in written[0]["output"]
 

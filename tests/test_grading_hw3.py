@@ -143,6 +143,12 @@ def stopping_threshold(gamma, tol):
 # ----------------------------------------------------------------------
 
 
+def all_cases(question_id):
+    """The public and the hidden cases of a HW3 question."""
+    source = parse_source(nbformat.read(SOURCE / "hw3_rl.ipynb", as_version=4), "hw3_rl.ipynb")
+    return list(get_question(question_id).cases) + list(source.questions[question_id].hidden)
+
+
 def test_the_source_notebook_declares_every_question_with_its_points() -> None:
     source = parse_source(nbformat.read(SOURCE / "hw3_rl.ipynb", as_version=4), "hw3_rl.ipynb")
     points = {qid: qc.points for qid, qc in source.questions.items()}
@@ -263,6 +269,18 @@ def test_epsilon_greedy_gets_generators_and_each_wrong_convention_its_hint() -> 
 def test_a_random_choice_returning_something_else_than_an_index_is_told_so() -> None:
     (r,) = results("hw3.epsilon_greedy", lambda q_row, epsilon, rng: [0.5], public("hw3.epsilon_greedy", 0))
     assert r.status == "failed" and "integer index" in r.message
+
+
+def test_an_epsilon_greedy_that_returns_the_value_instead_of_the_action_is_told_so() -> None:
+    # q = (0, 1, 0, 0): the values are 0.0 and 1.0, which used to pass for actions 0 and 1
+    def value_not_action(q_row, epsilon, rng):
+        q_row = np.asarray(q_row, dtype=float)
+        a = int(rng.integers(q_row.size)) if rng.random() < epsilon else int(np.argmax(q_row))
+        return q_row[a]
+
+    for r in results("hw3.epsilon_greedy", value_not_action):
+        assert r.status == "failed" and "a float" in r.message, r.message
+        assert "return the index of the action" in r.hint and "not its value" in r.hint
 
 
 def test_q_update_mistakes() -> None:
@@ -469,15 +487,25 @@ def test_sweeps_are_the_smallest_k_of_the_bound_and_the_classic_slips_are_named(
     def no_horizon(gamma, r_max, epsilon):
         return math.ceil(math.log(epsilon / r_max) / math.log(gamma))
 
-    assert_hint("hw3.sweeps", no_horizon, "R_max / (1 - gamma), not R_max", public("hw3.sweeps", 0))
+    # on every case, hidden ones included, though on (0.5, 2, 0.01) it is also one sweep short (8 for 9):
+    # the hint is that of the mistake that explains every case
+    cases = [c for c in all_cases("hw3.sweeps") if c.args["r_max"] / (1 - c.args["gamma"]) > c.args["epsilon"]]
+    assert len(cases) == 4
+    assert_hint("hw3.sweeps", no_horizon, "R_max / (1 - gamma), not R_max", cases)
+    (within,) = [c for c in all_cases("hw3.sweeps") if c not in cases]
+    assert_hint("hw3.sweeps", no_horizon, "never negative", [within])  # log(epsilon / R_max) > 0 there
     (r,) = results("hw3.sweeps", lambda gamma, r_max, epsilon: 87.5, public("hw3.sweeps", 0))
     assert "whole number" in r.message
 
 
 def test_stopping_threshold_mistakes() -> None:
-    assert_hint("hw3.stopping", lambda gamma, tol: tol * (1 - gamma), "gains a factor gamma")
-    assert_hint("hw3.stopping", lambda gamma, tol: tol * gamma / (1 - gamma), "Solve gamma")
-    assert_hint("hw3.stopping", lambda gamma, tol: tol, "guarantees only")
+    # every case, the hidden one included, tells the mistakes apart (at gamma = 0.5 the right threshold, the
+    # inverted ratio and tol itself are all equal: the hidden case used to be that one)
+    cases = all_cases("hw3.stopping")
+    assert len(cases) == 3
+    assert_hint("hw3.stopping", lambda gamma, tol: tol * (1 - gamma), "gains a factor gamma", cases)
+    assert_hint("hw3.stopping", lambda gamma, tol: tol * gamma / (1 - gamma), "Solve gamma", cases)
+    assert_hint("hw3.stopping", lambda gamma, tol: tol, "guarantees only", cases)
     (r,) = results("hw3.stopping", lambda gamma, tol: "small", public("hw3.stopping", 0))
     assert r.message == "delta should be a number; got the string 'small'"
 

@@ -1043,7 +1043,9 @@ def _sweeps_compare(args: Mapping[str, Any], expected: dict, got: Any, options: 
     if isinstance(got, np.generic) and got.dtype.kind in "iuf" and float(got).is_integer():
         if int(got) == k:
             return Verdict(True)
-        return Verdict(False, f"sweeps: expected {k}, got {int(got)}")
+        hint = ("a number of sweeps is never negative: where the first error bound R_max / (1 - gamma) is "
+                "already within epsilon, no sweep is needed (k = 0)") if int(got) < 0 else ""
+        return Verdict(False, f"sweeps: expected {k}, got {int(got)}", hint)
     return Verdict(False, f"sweeps should be a whole number of sweeps; got {describe(got)}")
 
 
