@@ -12,13 +12,14 @@ import copy
 import csv
 import hashlib
 import json
+import shutil
 from pathlib import Path
 
 import nbformat
 import pytest
 
 from rlcourse.cli import main
-from rlcourse.grading.grade import GradeOptions, grade
+from rlcourse.grading.grade import GradeOptions, grade, verify
 
 ROOT = Path(__file__).resolve().parents[1]
 SOURCE = ROOT / "exercises" / "source"
@@ -30,7 +31,7 @@ POINTS = {"hw2.transition_model": 5, "hw2.bellman_backup": 4, "hw2.notation": 1,
 OPTIONS = GradeOptions(timeout_cell=10, timeout_total=240, memory_limit_mb=1536, output_limit=20_000,
                        interrupt_grace=3)
 
-pytestmark = pytest.mark.slow  # the module's fixture grades 19 submissions: about 40 s
+pytestmark = pytest.mark.slow  # the module's fixture grades 20 submissions: about 60 s
 
 
 def _cid(cell) -> str | None:
@@ -147,6 +148,9 @@ def build_submissions(folder: Path) -> dict[str, Path]:
     anonymous.metadata.pop("rlcourse")
     paths["anonymous"] = folder / "anonymous.ipynb"
     nbformat.write(anonymous, paths["anonymous"])
+    # a HW2 notebook (its metadata says so) handed in under HW3's name
+    paths["renamed_hw3_rl"] = folder / "renamed_hw3_rl.ipynb"
+    nbformat.write(subs["correct"], paths["renamed_hw3_rl"])
     return paths
 
 
@@ -231,13 +235,16 @@ def test_an_infinite_loop_is_interrupted_and_the_rest_is_graded(graded) -> None:
     cases = question(rep, "hw2.transition_model")["cases"]
     assert cases[0]["message"] == "did not finish within 10 s, the time limit (a loop that never ends?)"
     assert all(c["status"] == "did_not_run" for c in cases)
-    assert any("did not finish within 10 s" in e for e in rep["errors"])
+    # the loop is in the function: it ran in the tests (the grader's cells are named as such, not numbered)
+    assert "the tests of hw2.transition_model: did not finish within 10 s" in rep["errors"]
 
 
 def test_a_loop_that_ignores_the_interrupt_gets_the_kernel_restarted(graded) -> None:
     rep = report(graded, "stubborn")
     assert points(rep) == with_zero("hw2.value_iteration")
     assert any("the kernel was restarted" in e for e in rep["errors"])
+    assert "while the tests of hw2.value_iteration ran: the kernel was restarted (did not finish within 10 s)" \
+        in rep["flags"]  # a flag, so in the gradebook too
     # the questions after it ran in the restarted kernel, with the earlier cells replayed
     assert question(rep, "hw2.policy_iteration")["points"] == 5
 
@@ -263,6 +270,8 @@ def test_huge_output_is_truncated_and_graded(graded) -> None:
     rep = report(graded, "huge")
     assert rep["score"] == FULL
     assert any(c.get("truncated") for c in rep["cells"])
+    assert "the output of cell 11 of the notebook (id 'hw2.bellman_backup') was truncated after 20000 " \
+           "characters" in rep["flags"]
     stored = graded["root"] / "out" / "huge" / "graded.ipynb"
     assert stored.stat().st_size < 200_000
     assert "output truncated" in stored.read_text(encoding="utf-8")
@@ -329,6 +338,49 @@ def test_unreadable_and_unidentifiable_submissions_get_a_row_and_a_reason(graded
     assert anonymous["status"] == "failed" and "cannot tell which assignment" in anonymous["errors"][0]
 
 
+def test_a_notebook_of_another_assignment_under_this_ones_name_is_graded_as_nothing(graded) -> None:
+    rep = report(graded, "renamed_hw3_rl")
+    assert rep["status"] == "failed" and rep["score"] == 0 and rep["questions"] == []
+    why = ("this notebook is hw2_mdp (its metadata) but its file name 'renamed_hw3_rl.ipynb' says hw3_rl: "
+           "graded as nothing (grade with --assignment NAME to say which assignment it must be)")
+    assert rep["errors"] == [why] and why in rep["flags"]
+
+
+def test_with_assignment_notebooks_of_another_are_refused(graded, tmp_path: Path) -> None:
+    paths = [graded["paths"][n] for n in ("renamed_hw3_rl", "anonymous")]
+    options = GradeOptions(timeout_cell=10, timeout_total=60, memory_limit_mb=1536, assignment="hw3_rl")
+    renamed, anonymous = grade(paths, SOURCE, tmp_path, options=options, progress=False, log=lambda line: None)
+    assert renamed["status"] == "failed" and renamed["errors"] == [
+        "refused: this notebook is hw2_mdp (its metadata), not hw3_rl"]
+    assert anonymous["status"] == "graded" and anonymous["assignment"] == "hw3_rl"  # the instructor said so
+    with pytest.raises(ValueError, match="--assignment hw4: no such source notebook"):
+        grade(paths, SOURCE, tmp_path, options=GradeOptions(assignment="hw4"), progress=False)
+
+
+def test_verify_finds_what_changed_after_grading(graded, tmp_path: Path, capsys) -> None:
+    out = tmp_path / "out"
+    shutil.copytree(graded["root"] / "out", out)
+    assert verify(out) == []
+    digest = hashlib.sha256((out / "gradebook.csv").read_bytes()).hexdigest()
+    assert verify(out, digest) == []
+    assert main(["grade", "--verify", str(out), "--digest", digest]) == 0
+    assert "nothing changed since grading" in capsys.readouterr().out
+    # a report changed after grading, and the gradebook changed to agree with it
+    results = json.loads((out / "partial" / "results.json").read_text())
+    results["score"] = 25.0
+    (out / "partial" / "results.json").write_text(json.dumps(results))
+    text = (out / "gradebook.csv").read_text()
+    (out / "gradebook.csv").write_text(text.replace("\npartial,partial.ipynb,hw2_mdp,graded,5,4,1,0,0,0,,10,",
+                                                    "\npartial,partial.ipynb,hw2_mdp,graded,5,4,1,6,4,5,,25,"))
+    problems = verify(out, digest)
+    assert problems == [f"{out / 'gradebook.csv'}: changed since grading (its SHA-256 is not {digest})",
+                        "partial: results.json changed after grading",
+                        "partial: the gradebook's row does not match report.json (score, hw2.value_iteration, "
+                        "hw2.policy_evaluation, hw2.policy_iteration)"]
+    assert main(["grade", "--verify", str(out)]) == 1
+    assert "changed: partial: results.json changed after grading" in capsys.readouterr().out
+
+
 def test_submissions_are_never_modified(graded) -> None:
     for name, path in graded["paths"].items():
         assert hashlib.sha256(path.read_bytes()).hexdigest() == graded["digests"][name], name
@@ -363,6 +415,10 @@ def test_the_gradebook_has_a_row_per_submission_and_a_column_per_question(graded
     assert [correct[q] for q in POINTS] == [str(p) for p in POINTS.values()]
     assert (correct["score"], correct["max_score"], correct["written_points"], correct["hw2.why_left"]) == ("25", "25", "3", "")
     assert next(r for r in rows if r["submission"] == "unreadable")["status"] == "failed"
+    flags_of = {r["submission"]: r["flags"] for r in rows}
+    assert "was truncated after 20000 characters" in flags_of["huge"]
+    assert "the kernel was restarted" in flags_of["stubborn"]
+    assert {r["sandbox"] for r in rows if r["status"] == "graded"} == {graded["reports"]["correct"]["sandbox"]}
 
 
 def _without_timings(value):

@@ -317,11 +317,51 @@ def test_auto_without_bwrap_grades_without_a_sandbox_and_says_so(tmp_path: Path)
 def test_what_the_sandbox_hides_spares_what_the_kernel_needs(tmp_path: Path) -> None:
     home = tmp_path / "home"
     (home / ".ssh").mkdir(parents=True)
-    (home / ".ssh" / "id_rsa").write_text("secret")
     (home / ".notes").write_text("secret")
     python = home / ".pyenv" / "versions" / "3.11"
-    (python / "lib").mkdir(parents=True)
-    (home / ".pyenv" / "versions" / "3.12").mkdir()
-    hidden = _sandbox.masks([home / ".ssh", home], [python])
-    assert sorted(hidden) == [("dir", home / ".pyenv" / "versions" / "3.12"), ("dir", home / ".ssh"),
-                              ("file", home / ".notes")]
+    python.mkdir(parents=True)
+    package = tmp_path / "course" / "rlcourse"
+    package.mkdir(parents=True)
+    (package / "x.py").write_text("")
+    (tmp_path / "course" / "answers.txt").write_text("secret")
+    hidden = [home / ".ssh", home, tmp_path / "course", tmp_path / "course" / "answers.txt", package / "x.py"]
+    assert _sandbox.masks(hidden, [python, package]) == [
+        ("dir", tmp_path / "course"), ("keep", package),  # hidden whole, then what the kernel needs mounted back
+        ("dir", tmp_path / "home"), ("keep", python)]
+
+
+PROBE = """
+import os, sys
+secret = sys.argv[1]
+print("listing", os.listdir(secret) if os.path.exists(secret) else "nothing there")
+print("home", os.getcwd(), os.environ["HOME"])
+print("processes", len([p for p in os.listdir("/proc") if p.isdigit()]))
+try:
+    open(os.path.join(secret, "x"), "w")
+    print("hidden folder writable")
+except OSError as err:
+    print("hidden folder not writable")
+with open("note", "w") as f:
+    f.write("ok")
+"""
+
+
+def test_the_sandbox_shows_the_kernel_only_what_it_may_see(tmp_path: Path) -> None:
+    """Inside bwrap: the hidden folder is empty and read-only, the home is writable, /proc has no grader."""
+    if _sandbox.bwrap_problem():
+        pytest.skip(_sandbox.bwrap_problem())
+    secret = tmp_path / "source"
+    secret.mkdir()
+    (secret / "hw2_mdp.ipynb").write_text("the solutions")
+    work, ipc = tmp_path / "work", tmp_path / "ipc"
+    work.mkdir()
+    ipc.mkdir()
+    args = _sandbox.bwrap_args(work, ipc, [secret], _sandbox.kernel_env(os.environ, home=_sandbox.HOME, extra={}))
+    done = subprocess.run(["bwrap", *args, "--", sys.executable, "-c", PROBE, str(secret)],
+                          capture_output=True, text=True, timeout=60)
+    assert done.returncode == 0, done.stderr
+    listing, *rest = done.stdout.splitlines()
+    # an empty folder over it, or (under /tmp, which is private) not there at all
+    assert listing in ("listing []", "listing nothing there")
+    assert rest == [f"home {_sandbox.HOME} {_sandbox.HOME}", "processes 2", "hidden folder not writable"]
+    assert (work / "note").read_text() == "ok"

@@ -81,6 +81,7 @@ class _State:
         self.pid = os.getpid()
         self.work = os.path.realpath(config["work"])
         self.private = [os.path.realpath(p) for p in config.get("private", [])]
+        self.not_private = [os.path.realpath(p) for p in config.get("private_except", [])]
         self.deny = [(os.path.realpath(p), label) for p, label in config.get("deny", [])]
         roots = _read_roots() + [p for p in sys.path if p] + list(config.get("read", []))
         self.read_ok = sorted({os.path.realpath(p) for p in roots})
@@ -214,7 +215,7 @@ def _check_open(st, args):
             st.flag("proc", f"inspects its own file descriptors ({path}), where the grader's channel is")
         return
     if writing:
-        if real == "/dev/null" or _under(real, st.private):
+        if real == "/dev/null" or _under(real, st.private) and not _under(real, st.not_private):
             return
         st.flag("file", f"writes {path} (outside its working directory)")
     elif not _under(real, st.read_ok) and not _under(real, st.private):

@@ -50,7 +50,7 @@ from collections.abc import Iterable, Mapping
 from pathlib import Path
 
 __all__ = ["HOME", "IPC", "MODES", "SandboxUnavailable", "bwrap_args", "bwrap_problem", "choose", "hidden_paths",
-           "masks"]
+           "masks", "needed_paths"]
 
 MODES = ("auto", "bwrap", "none", "required")
 #: The kernel's working directory and home inside the sandbox.
@@ -147,18 +147,22 @@ def hidden_paths(source_dir: Path, out_dir: Path, submissions: Iterable[Path], t
 
 
 def needed_paths() -> list[Path]:
-    """What the kernel's Python needs to see: the installations, site-packages, the package, PYTHONPATH."""
+    """What the kernel's Python needs to see: the installations, site-packages, the package, PYTHONPATH.
+
+    (Not the grader's own ``sys.path``: its first entry is the folder of
+    whatever script runs the grader.)
+    """
     import rlcourse
 
-    paths = [sys.prefix, sys.base_prefix, sys.exec_prefix, os.path.realpath(sys.executable),
-             Path(rlcourse.__file__).resolve().parent]
+    paths = [sys.prefix, sys.base_prefix, sys.exec_prefix, sys.base_exec_prefix,
+             Path(os.path.realpath(sys.executable)).parent.parent, Path(rlcourse.__file__).resolve().parent]
     paths += site.getsitepackages()
     user = site.getusersitepackages()
     if user and os.path.isdir(user):
         paths.append(user)
-    paths += [p for p in os.environ.get("PYTHONPATH", "").split(os.pathsep) if p]
-    paths += [p for p in sys.path if p and os.path.isdir(p)]
-    return sorted({Path(p).resolve() for p in paths})
+    paths += [p for p in os.environ.get("PYTHONPATH", "").split(os.pathsep) if p and os.path.isdir(p)]
+    found = sorted({Path(p).resolve() for p in paths})
+    return [p for p in found if not any(q != p and _is_within(p, q) for q in found)]  # the outermost only
 
 
 def _is_within(path: Path, parent: Path) -> bool:
@@ -166,41 +170,29 @@ def _is_within(path: Path, parent: Path) -> bool:
 
 
 def masks(hidden: Iterable[Path], needed: Iterable[Path]) -> list[tuple[str, Path]]:
-    """What to mount over each hidden path (``("dir" | "file", path)``), sparing the paths the kernel needs.
+    """How to hide each path: ``("dir", p)`` an empty folder over it, ``("file", p)`` an empty file, then
+    ``("keep", n)`` for each path the kernel needs inside a hidden folder (mounted back, read-only).
 
-    A hidden folder that holds a needed path is not hidden whole: its other
-    entries are, one by one, down to the needed path.
+    Paths inside a folder hidden already, or inside what the kernel needs, are left out.
+
+    Examples
+    --------
+    >>> masks([Path("/home"), Path("/home/ann/.ssh")], [Path("/home/ann/venv"), Path("/usr")])
+    [('dir', PosixPath('/home')), ('keep', PosixPath('/home/ann/venv'))]
     """
     needed = list(needed)
     out: list[tuple[str, Path]] = []
-    done: set[Path] = set()
-
-    def hide(path: Path) -> None:
-        if path in done or path.is_symlink() or not path.exists():
-            return
-        done.add(path)
-        inside = [n for n in needed if _is_within(n, path)]
-        if not inside:
-            out.append(("dir" if path.is_dir() else "file", path))
-            return
-        if any(n == path for n in inside) or not path.is_dir():
-            return  # the kernel needs all of it
-        try:
-            children = sorted(path.iterdir())
-        except OSError:
-            return
-        for child in children:
-            hide(child)
-
-    for path in sorted({Path(p) for p in hidden}, key=lambda p: len(p.parts)):
-        if not any(kind == "dir" and _is_within(path, done_path) for kind, done_path in out):
-            hide(path)  # (a path inside a folder hidden whole is hidden already)
+    for path in sorted({Path(p) for p in hidden}, key=lambda p: (len(p.parts), str(p))):
+        if path == Path("/") or any(kind == "dir" and _is_within(path, done) for kind, done in out):
+            continue
+        if path.is_symlink() or not path.exists() or any(_is_within(path, n) for n in needed):
+            continue
+        if path.is_dir():
+            out.append(("dir", path))
+            out += [("keep", n) for n in needed if _is_within(n, path)]
+        else:
+            out.append(("file", path))
     return out
-
-
-def private_tmp() -> bool:
-    """Whether the sandbox gets a private /tmp (not when the kernel's Python lives under /tmp)."""
-    return not any(_is_within(n, Path("/tmp")) for n in needed_paths())
 
 
 def kernel_env(base: Mapping[str, str], *, home: str, extra: Mapping[str, str]) -> dict[str, str]:
@@ -215,22 +207,23 @@ def bwrap_args(work: Path, ipc: Path, hidden: Iterable[Path], env: Mapping[str, 
     """The arguments of bwrap (given to it through ``--args FD``) for one kernel.
 
     ``work`` (the submission's private folder) becomes :data:`HOME`,
-    ``ipc`` (the folder shared with the grader) :data:`IPC`.
+    ``ipc`` (the folder shared with the grader) :data:`IPC`; ``/tmp`` is a
+    private tmpfs (what the kernel needs under it is mounted back).
     """
-    needed = needed_paths()
-    hide = masks(hidden, needed)
+    # /tmp is private; /home and /run must be tmpfs for the home and the shared folder to be mounted there
+    hide = masks([*hidden, Path("/tmp"), Path(HOME).parent, Path(IPC).parent], needed_paths())
     args = [*_BASE, *(["--cap-drop", "ALL"] if os.geteuid() == 0 else []),
             "--ro-bind", "/", "/", "--dev", "/dev", "--proc", "/proc"]
     for kind, path in hide:
-        args += ["--tmpfs", str(path)] if kind == "dir" else ["--ro-bind", "/dev/null", str(path)]
-    private = private_tmp()
-    if private:  # else /tmp holds what the kernel needs: its other entries are hidden one by one above
-        args += ["--size", str(TMP_BYTES), "--tmpfs", "/tmp"]
+        if kind == "dir":
+            args += (["--size", str(TMP_BYTES)] if path == Path("/tmp") else []) + ["--tmpfs", str(path)]
+        elif kind == "file":
+            args += ["--ro-bind", "/dev/null", str(path)]
+        else:
+            args += ["--ro-bind", str(path), str(path)]
     args += ["--bind", str(work), HOME, "--bind", str(ipc), IPC]
-    # the hiding folders are empty and read-only (the private /tmp and the two binds stay writable)
-    for kind, path in hide:
-        if kind == "dir" and not (private and _is_within(path, Path("/tmp"))):
-            args += ["--remount-ro", str(path)]
+    # the hiding folders are empty and read-only; the private /tmp and the two binds stay writable
+    args += [a for kind, path in hide if kind == "dir" and path != Path("/tmp") for a in ("--remount-ro", str(path))]
     args += ["--chdir", HOME, "--clearenv"]
     for key, value in sorted(env.items()):
         args += ["--setenv", key, value]

@@ -165,7 +165,8 @@ class KernelLaunch:
             inside = dict(connection, ip=f"{_sandbox.IPC}/{Path(connection['ip']).name}")
             inside = {k: (v.decode() if isinstance(v, bytes) else v) for k, v in inside.items()}
             (self.ipc / "kernel.json").write_text(json.dumps(inside), encoding="utf-8")
-            audit.update(work=_sandbox.HOME, private=["/dev/shm", *(["/tmp"] if _sandbox.private_tmp() else [])])
+            kept = [str(n) for n in _sandbox.needed_paths() if str(n).startswith("/tmp/")]
+            audit.update(work=_sandbox.HOME, private=["/dev/shm", "/tmp"], private_except=kept)
             connection_file = f"{_sandbox.IPC}/kernel.json"
         else:
             audit.update(work=str(self.work))
