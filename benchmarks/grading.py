@@ -1,32 +1,46 @@
-"""How long `rlcourse grade` takes: one submission, and a class of 50 with --jobs 1 and 2.
+"""How long `rlcourse grade` takes: one submission, a class of 50 with --jobs 1 and 2, and what the sandbox adds.
 
 The class is made of real notebooks: half are the instructor's source
 notebook (which grades as full marks), half the unmodified student notebook
 (which grades as 0, every question "not attempted yet"), for each homework in
 ``exercises/source``.  The baseline is grading the same class with one job;
 the table shows the time per submission and the speed-up from ``--jobs 2``.
-Every kernel start is included: that is what an instructor waits for.
+Every kernel start is included: that is what an instructor waits for.  The
+class is graded in the sandbox where bwrap works (the default, ``auto``).
+
+The sandbox's cost: the same HW2 submissions graded with ``--sandbox none``
+and ``--sandbox bwrap`` (one job, alternately, so that the load of the
+machine weighs on both alike), and the kernel start alone in each mode (the
+median of repeated starts); target: at most 0.5 s more per submission.
 
 Run with ``python -m benchmarks.grading`` (or ``make bench BENCH=grading``).
 """
 
 from __future__ import annotations
 
+import dataclasses
 import shutil
+import statistics
 import tempfile
 import time
 from pathlib import Path
 
+from rlcourse.grading import _sandbox
 from rlcourse.grading.grade import GradeOptions, grade
 
 ROOT = Path(__file__).resolve().parents[1]
 SOURCE = ROOT / "exercises" / "source"
 CLASS_SIZE = 50
+#: HW2 submissions graded per mode for the sandbox's cost, and kernel starts per mode.
+SANDBOX_SUBMISSIONS = 8
+KERNEL_STARTS = 8
+#: The sandbox may add at most this much per submission.
+TARGET_OVERHEAD = 0.5
 
 
-def make_class(folder: Path, size: int) -> list[Path]:
+def make_class(folder: Path, size: int, sources: list[Path] | None = None) -> list[Path]:
     """``size`` submissions: alternately a source (full marks) and a student (zero) notebook."""
-    sources = sorted(SOURCE.glob("*.ipynb"))
+    sources = sources or sorted(SOURCE.glob("*.ipynb"))
     if not sources:
         raise SystemExit(f"no homework sources in {SOURCE}")
     paths = []
@@ -39,10 +53,65 @@ def make_class(folder: Path, size: int) -> list[Path]:
     return paths
 
 
-def timed(paths: list[Path], out: Path, jobs: int) -> tuple[float, list[dict]]:
+def timed(paths: list[Path], out: Path, jobs: int, options: GradeOptions = GradeOptions()) -> tuple[float, list[dict]]:
     start = time.perf_counter()
-    reports = grade(paths, SOURCE, out, jobs=jobs, options=GradeOptions(), progress=False, log=lambda line: None)
+    reports = grade(paths, SOURCE, out, jobs=jobs, options=options, progress=False, log=lambda line: None)
     return time.perf_counter() - start, reports
+
+
+def kernel_start(mode: str, folder: Path) -> float:
+    """Seconds to start a graded kernel and run its first cell, in ``mode``."""
+    import nbformat
+
+    from rlcourse.grading._session import KernelLaunch, KernelSession
+
+    tmp = Path(tempfile.mkdtemp(dir=folder))
+    (tmp / "work").mkdir()
+    (tmp / "ipc").mkdir()
+    launch = KernelLaunch(sandbox=mode, work=tmp / "work", ipc=tmp / "ipc",
+                          hidden=_sandbox.hidden_paths(SOURCE, tmp / "out", [], tmp),
+                          audit={"reference_files": {}, "deny": [], "read": []}, limits={})
+    nb = nbformat.v4.new_notebook(cells=[nbformat.v4.new_code_cell('__import__("sys").audit("rlcourse.grader.begin")')])
+    session = KernelSession(nb, launch, timeout_cell=60, output_limit=10_000, interrupt_grace=2,
+                            log_path=tmp / "kernel.log")
+    start = time.perf_counter()
+    try:
+        session.start()
+        if session.run(0, 60).status != "ok":
+            raise SystemExit(f"a {mode} kernel could not run a cell")
+        return time.perf_counter() - start
+    finally:
+        session.close()
+
+
+def sandbox_cost(work: Path) -> list[tuple[str, float, float, str]]:
+    """Rows of the sandbox's cost: per submission, and per kernel start."""
+    problem = _sandbox.bwrap_problem()
+    if problem:
+        print(f"(no sandbox rows: {problem})")
+        return []
+    (work / "hw2").mkdir()
+    paths = make_class(work / "hw2", SANDBOX_SUBMISSIONS, [SOURCE / "hw2_mdp.ipynb"])
+    seconds = {"none": 0.0, "bwrap": 0.0}
+    for i, path in enumerate(paths):  # alternately, one submission at a time
+        for mode in (("none", "bwrap") if i % 2 == 0 else ("bwrap", "none")):
+            took, _ = timed([path], work / f"out-{mode}-{i}", 1, dataclasses.replace(GradeOptions(), sandbox=mode))
+            seconds[mode] += took
+    starts = {"none": [], "bwrap": []}
+    for i in range(KERNEL_STARTS):
+        for mode in (("none", "bwrap") if i % 2 == 0 else ("bwrap", "none")):
+            starts[mode].append(kernel_start(mode, work))
+    n = len(paths)
+    per = {m: seconds[m] / n for m in seconds}
+    start = {m: statistics.median(v) for m, v in starts.items()}
+    extra, extra_start = per["bwrap"] - per["none"], start["bwrap"] - start["none"]
+    verdict = "ok" if extra <= TARGET_OVERHEAD else f"OVER {TARGET_OVERHEAD} s"
+    return [
+        (f"{n} HW2 submissions, --sandbox none (baseline)", seconds["none"], per["none"], "-"),
+        (f"{n} HW2 submissions, --sandbox bwrap", seconds["bwrap"], per["bwrap"], f"{extra:+.2f} s {verdict}"),
+        (f"kernel start, median of {KERNEL_STARTS}, none", sum(starts["none"]), start["none"], "-"),
+        (f"kernel start, median of {KERNEL_STARTS}, bwrap", sum(starts["bwrap"]), start["bwrap"], f"{extra_start:+.2f} s"),
+    ]
 
 
 def main() -> None:
@@ -53,6 +122,7 @@ def main() -> None:
         one, _ = timed(paths[:1], work / "one", jobs=1)
         serial, reports_1 = timed(paths, work / "jobs1", jobs=1)
         parallel, reports_2 = timed(paths, work / "jobs2", jobs=2)
+        sandbox_rows = sandbox_cost(work)
     scores_1 = [r["score"] for r in reports_1]
     scores_2 = [r["score"] for r in reports_2]
     if scores_1 != scores_2:
@@ -62,9 +132,10 @@ def main() -> None:
         (f"{CLASS_SIZE} submissions, --jobs 1 (baseline)", serial, serial / CLASS_SIZE, "1.00"),
         (f"{CLASS_SIZE} submissions, --jobs 2", parallel, parallel / CLASS_SIZE, f"{serial / parallel:.2f}"),
     ]
-    print(f"{'run':<36} {'wall time':>10} {'per submission':>15} {'speed-up':>9}")
-    for name, total, each, speedup in rows:
-        print(f"{name:<36} {total:>9.1f}s {each:>14.2f}s {speedup:>9}")
+    print(f"sandbox of the class: {reports_1[0]['sandbox']}")
+    print(f"{'run':<44} {'wall time':>10} {'per submission':>15} {'speed-up / cost':>16}")
+    for name, total, each, note in rows + sandbox_rows:
+        print(f"{name:<44} {total:>9.1f}s {each:>14.2f}s {note:>16}")
     print(f"scores: {sorted(set(scores_1))} (same with --jobs 1 and 2)")
 
 

@@ -365,3 +365,20 @@ def test_the_sandbox_shows_the_kernel_only_what_it_may_see(tmp_path: Path) -> No
     assert listing in ("listing []", "listing nothing there")
     assert rest == [f"home {_sandbox.HOME} {_sandbox.HOME}", "processes 2", "hidden folder not writable"]
     assert (work / "note").read_text() == "ok"
+
+
+def test_auto_grades_without_the_sandbox_a_submission_whose_sandbox_cannot_start(tmp_path: Path,
+                                                                                 monkeypatch) -> None:
+    if _sandbox.bwrap_problem():
+        pytest.skip(_sandbox.bwrap_problem())
+    from rlcourse.grading.grade import GradeOptions, grade
+
+    monkeypatch.setattr(_sandbox, "bwrap_args", lambda *args: ["--no-such-option"])  # bwrap refuses to start
+    (report,) = grade([ROOT / "exercises" / "hw2_mdp.ipynb"], SOURCE, tmp_path, options=GradeOptions(sandbox="auto"),
+                      progress=False, log=lambda line: None)
+    assert report["sandbox"] == "none" and report["status"] == "graded"
+    assert any(f.startswith("graded WITHOUT a sandbox: the sandboxed kernel could not start") for f in report["flags"])
+    with pytest.raises(RuntimeError, match="the grader failed|Kernel died"):
+        (report,) = grade([ROOT / "exercises" / "hw2_mdp.ipynb"], SOURCE, tmp_path,
+                          options=GradeOptions(sandbox="bwrap"), progress=False, log=lambda line: None)
+        raise RuntimeError(report["errors"][0])  # bwrap: not graded, never without the sandbox

@@ -515,7 +515,20 @@ def grade_submission(path: Path, sources: dict[str, SourceNotebook], name: str,
         runs: list[CellRun | None] = [None] * len(cells)
         events: dict[str, list[dict]] = {}
         audit: list[dict] = []
-        errors = execute(graded, roles, runs, launch, options, tmp / "kernel.log", events, audit)
+        try:
+            errors = execute(graded, roles, runs, launch, options, tmp / "kernel.log", events, audit)
+        except KernelStartFailed as err:
+            if options.sandbox != "auto" or sandbox != "bwrap":
+                raise
+            # auto: the sandbox works here but not for this submission; grade it without, and say so
+            flags.append(f"graded WITHOUT a sandbox: the sandboxed kernel could not start ({err})")
+            sandbox = launch.sandbox = "none"
+            launch.audit["deny"] = [[str(Path(source_dir or Path(source.path).parent).resolve()),
+                                     "the instructor's source folder"]]
+            runs[:] = [None] * len(cells)
+            events.clear()
+            audit.clear()
+            errors = execute(graded, roles, runs, launch, options, tmp / "kernel.log", events, audit)
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
 
@@ -675,6 +688,10 @@ class _Audit:
                                    f"pid {', '.join(map(str, left[:5]))})"})
 
 
+class KernelStartFailed(RuntimeError):
+    """No kernel could be started for a submission (after the retries)."""
+
+
 def execute(nb: Any, roles: list[Item], runs: list[CellRun | None], launch: KernelLaunch, options: GradeOptions,
             log_path: Path, events: dict[str, list[dict]], audit: list[dict]) -> list[str]:
     """Run the cells in order within the limits; fill ``runs``, ``events`` and ``audit``; return messages.
@@ -688,7 +705,11 @@ def execute(nb: Any, roles: list[Item], runs: list[CellRun | None], launch: Kern
     watch = _Audit(session, events, audit)
     deadline = time.monotonic() + options.timeout_total
     try:
-        session.start()
+        try:
+            session.start()
+        except RuntimeError as err:  # the kernel died at every start (the sandbox could not start, say)
+            log = log_path.read_text(encoding="utf-8", errors="replace").strip().splitlines() if log_path.exists() else []
+            raise KernelStartFailed(f"{err}" + (f"; its log ends: {log[-1][:200]}" if log else "")) from None
         done: list[int] = []  # cells whose effects a restarted kernel must replay
         for i, role in enumerate(roles):
             if role.cell_type != "code":
@@ -862,10 +883,10 @@ def grade(paths: Sequence[Path], source_dir: Path, out_dir: Path, *, jobs: int =
     for p in paths:
         if not p.is_file():
             raise FileNotFoundError(f"{p}: no such submission")
-    sandbox, warning = _sandbox.choose(options.sandbox)
+    sandbox, warning = _sandbox.choose(options.sandbox)  # bwrap/required: refuse now when bwrap does not work
     if warning:
         log(warning)
-    options = dataclasses.replace(options, sandbox=sandbox)
+        options = dataclasses.replace(options, sandbox="none")
     source_dir = str(Path(source_dir).resolve())
     sources = _sources(source_dir)  # validate the sources before grading anything
     if options.assignment is not None and options.assignment not in sources:
