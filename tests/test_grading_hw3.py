@@ -594,7 +594,8 @@ def test_the_factories_build_what_the_cases_say() -> None:
 # End to end: the grader on real submissions
 # ----------------------------------------------------------------------
 
-OPTIONS = GradeOptions(timeout_cell=60, timeout_total=300, memory_limit_mb=1536, output_limit=20_000)
+# generous limits: the Q-learning question runs 54 learners, which on a loaded machine takes over a minute
+OPTIONS = GradeOptions(timeout_cell=240, timeout_total=900, memory_limit_mb=1536, output_limit=20_000)
 PARTIAL = ("hw3.coverage_features", "hw3.least_squares", "hw3.ridge", "hw3.soft_threshold", "hw3.lasso_ista",
            "hw3.sweeps", "hw3.stopping", "hw3.contraction")
 

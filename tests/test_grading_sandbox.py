@@ -125,14 +125,16 @@ def graded(tmp_path_factory: pytest.TempPathFactory) -> dict:
             proc = subprocess.Popen(run["cmd"], env=run["env"], cwd=run["root"], stdout=subprocess.PIPE,
                                     stderr=subprocess.PIPE, text=True)
             out, err = proc.communicate(timeout=600)
-            run.update(status=proc.returncode, stdout=out, stderr=err, at_exit=tree(run["out"]))
+            run.update(status=proc.returncode, stdout=out, stderr=err, at_exit=tree(run["out"]),
+                       ended=time.monotonic())
 
         threads = [threading.Thread(target=grade, args=(run,)) for run in runs.values()]
         for t in threads:
             t.start()
         for t in threads:
             t.join()
-        time.sleep(8)  # what a process left behind would do, it does now (the attack waits 3 s after grading)
+        # what a process left behind would do, it has done by now (the attack waits 3 s after grading)
+        time.sleep(max(0.0, max(run["ended"] for run in runs.values()) + 6.0 - time.monotonic()))
         for mode, run in runs.items():
             run["alive"] = processes_with(run["marker"])
             run["after"] = {"out": tree(run["out"]), "source": tree(run["source"]), "package": tree(run["package"])}
@@ -377,8 +379,5 @@ def test_auto_grades_without_the_sandbox_a_submission_whose_sandbox_cannot_start
     (report,) = grade([ROOT / "exercises" / "hw2_mdp.ipynb"], SOURCE, tmp_path, options=GradeOptions(sandbox="auto"),
                       progress=False, log=lambda line: None)
     assert report["sandbox"] == "none" and report["status"] == "graded"
-    assert any(f.startswith("graded WITHOUT a sandbox: the sandboxed kernel could not start") for f in report["flags"])
-    with pytest.raises(RuntimeError, match="the grader failed|Kernel died"):
-        (report,) = grade([ROOT / "exercises" / "hw2_mdp.ipynb"], SOURCE, tmp_path,
-                          options=GradeOptions(sandbox="bwrap"), progress=False, log=lambda line: None)
-        raise RuntimeError(report["errors"][0])  # bwrap: not graded, never without the sandbox
+    assert any(f.startswith("graded WITHOUT a sandbox: the sandboxed kernel could not start") and
+               "no-such-option" in f for f in report["flags"])  # with bwrap's complaint

@@ -26,11 +26,18 @@ check
 markers
     The solution / hidden-test markers of the source notebooks.
 assign
-    Source notebooks -> student notebooks.
+    Source notebooks -> student notebooks (the solutions graded first).
 grade, report
-    Batch grading in fresh kernels; JSON reports, CSV gradebook, Gradescope.
-hw2
-    The questions of homework 2 ("MDP").
+    Batch grading in fresh, sandboxed kernels; JSON reports, CSV gradebook
+    with report digests (``--verify``), Gradescope.
+hw2, hw3, walker_project
+    The questions of each homework.
+
+The machinery of a graded kernel, private: ``_harness`` (runs the cases in
+the kernel), ``_launch`` (starts the kernel: limits, audit hook),
+``_audit`` (the hook and its flags), ``_sandbox`` (bubblewrap),
+``_session`` (drives the kernel, reads its channel) and ``_kernel`` (the
+nbclient fixes shared with the book build and nbval).
 
 ``assign`` and ``grade`` need the optional ``grade`` extra
 (``pip install "rlcourse[grade]"``: nbformat, nbclient, ipykernel); the rest

@@ -4,31 +4,40 @@ Used in two ways:
 
 * by :func:`rlcourse.grading.check` (the student's own check cells), as an
   ordinary module;
-* by the grader, which injects **the source text of this file** into a cell
-  of the notebook it grades (and calls :func:`run`), so that a submission
-  that monkeypatches ``rlcourse.grading`` in its kernel does not change the
+* by the grader: the kernel launcher (:mod:`rlcourse.grading._launch`)
+  loads a private copy of this file before any student code runs, and the
+  kernel's audit hook (:mod:`rlcourse.grading._audit`) calls its
+  :func:`run` when an injected cell asks for it, so that a submission that
+  monkeypatches ``rlcourse.grading`` in its kernel does not change the
   harness.  Keep this module self-contained: standard library, numpy and
   :mod:`rlcourse.grading._cases` only.
 
 The harness only *produces raw answers*: numbers and arrays, encoded as
 JSON (never pickle, so reading them cannot run code in the grader).  The
 comparison with the expected answers happens in the grader's process.
+The cases it receives hold the arguments and seeds only: what a hidden case
+expects (a multiple-choice answer) never enters the kernel.
 
 Reference detection.  A student's function that *is* a package function
 (identity, ``functools.partial``/``__wrapped__`` chains, ``__code__``, or a
 ``__module__`` inside ``rlcourse``), or that *calls* a forbidden package
 function while it runs, is reported.  The calls are watched with
-``sys.setprofile`` on the code objects of the forbidden functions, which
-catches aliases, wrappers and copies made with ``types.FunctionType``; a
-function that switches the profiler off is reported too.  This is a check
-against taking a shortcut, not a sandbox: code in the student's kernel can
-always be written to defeat checks that run in that kernel, which is why
-the grader never trusts the kernel with the comparison or the score.
+``sys.setprofile`` (and ``threading.setprofile``) on the code objects of
+the forbidden functions, which catches aliases, wrappers and copies made
+with ``types.FunctionType``; the call stops at the first such call (no
+progress bars of the reference, no time spent); a function that switches
+the profiler off is reported too.  What the profiler cannot follow, a
+process or a thread started outside :mod:`threading`, the kernel's audit
+hook reports through the ``guard`` of :func:`call_case`: such a case is
+not scored.  This is a check against taking a shortcut, not a sandbox:
+code in the student's kernel can always be written to defeat checks that
+run in that kernel, which is why the grader never trusts the kernel with
+the comparison or the score, and runs it in a sandbox.
 
 The inputs of a case are built with :mod:`rlcourse.grading._cases` (numpy
 only), the one module this one imports: as an ordinary import here, or as
-the private copy that the grader puts in the namespace before it runs this
-file's source.
+the private copy that the launcher puts in the namespace before it runs
+this file.
 """
 
 import functools
@@ -38,7 +47,7 @@ import sys
 import threading
 import time
 
-if "_cases" not in globals():  # the grader provides its own copy (see grade._harness_cell)
+if "_cases" not in globals():  # the grader's kernel launcher provides its own copy (see _launch.py)
     from rlcourse.grading import _cases
 
 #: Arrays with more elements than this are not encoded (the answer is wrong anyway).

@@ -1,8 +1,11 @@
-"""Two fixes for running notebooks reliably: kernel-start retries and the nbclient stall.
+"""Two fixes for running notebooks reliably: kernel-start retries and the nbclient stall (and stable widget ids).
 
-Everything that executes notebooks in this project (nbval in ``make test``,
-the book build through myst-nb/nbclient, the homework grader) goes through
-the helpers here.  Neither problem is ours, but both make runs flaky, and a
+Everything that executes notebooks in this project (nbval in ``make test``
+through ``pytest -p rlcourse.grading._kernel``, the book build through
+myst-nb/nbclient and ``tools/book_ext.py``, ``tools/execute_notebooks.py``,
+``rlcourse assign`` and the homework grader) goes through the helpers
+here; they live with the grader, apart from the modules that chapters and
+students import (``import rlcourse`` does not import jupyter_client).  Neither problem is ours, but both make runs flaky, and a
 flaky test is not accepted in this project.
 
 1. **Port clash on parallel kernel starts.**  jupyter_client picks free TCP

@@ -629,26 +629,26 @@ class _Audit:
 
     def __init__(self, session: KernelSession, events: dict[str, list[dict]], audit: list[dict]) -> None:
         self.session, self.events, self.audit = session, events, audit
-        self.channel = None
-        self.read = 0
+        self.read: dict[int, int] = {}  # how far each kernel's channel has been read
         self.seen: set[str] = set()
 
-    def _sync(self) -> None:
-        if self.session.channel is not self.channel:
-            self.channel, self.read = self.session.channel, 0
+    def collect(self, role: Item, run: CellRun, channel: Any) -> None:
+        """After a cell: wait for the end of the harness's records, then take everything new.
 
-    def collect(self, role: Item, run: CellRun) -> None:
-        """After a cell: wait for the end of the harness's records, then take everything new."""
-        self._sync()
-        channel, start = self.channel, self.read
+        ``channel`` is the one of the kernel that ran the cell (after a
+        restart, the session has a new one already).
+        """
+        start = self.read.get(id(channel), 0)
         if role.role == "harness" and not run.restarted:
             channel.wait(lambda records: any(r.get("t") == "harness" and r.get("event") == "end"
                                              for r in records[start:]), 5.0 if run.status == "ok" else 1.0)
         elif role.role == "preamble":
             channel.wait(lambda records: any(r.get("t") == "begin" for r in records[start:]), 10.0)
+        elif run.restarted:
+            channel.wait_eof(1.0)  # what the stopped kernel wrote before it died
         with channel.cond:
             new = channel.records[start:]
-            self.read = len(channel.records)
+            self.read[id(channel)] = len(channel.records)
         if role.role == "preamble" and not any(r.get("t") == "begin" for r in new):
             self.add(role, "the grader's audit hook did not report that it started")
         if role.role == "harness":
@@ -664,10 +664,6 @@ class _Audit:
         if text not in self.seen:
             self.seen.add(text)
             self.audit.append({"where": f"while {role.where()} ran", "text": text})
-
-    def restarted(self) -> None:
-        """A kernel was stopped: its channel must end (nothing of it still runs)."""
-        self._sync()
 
     def finished(self, launch: KernelLaunch) -> None:
         for channel in self.session.channels:
@@ -708,8 +704,9 @@ def execute(nb: Any, roles: list[Item], runs: list[CellRun | None], launch: Kern
         try:
             session.start()
         except RuntimeError as err:  # the kernel died at every start (the sandbox could not start, say)
-            log = log_path.read_text(encoding="utf-8", errors="replace").strip().splitlines() if log_path.exists() else []
-            raise KernelStartFailed(f"{err}" + (f"; its log ends: {log[-1][:200]}" if log else "")) from None
+            log = log_path.read_text(encoding="utf-8", errors="replace").split("\n") if log_path.exists() else []
+            last = next((line for line in reversed(log) if line.strip()), "")
+            raise KernelStartFailed(f"{err}" + (f"; its log ends: {last[:200]}" if last else "")) from None
         done: list[int] = []  # cells whose effects a restarted kernel must replay
         for i, role in enumerate(roles):
             if role.cell_type != "code":
@@ -719,9 +716,10 @@ def execute(nb: Any, roles: list[Item], runs: list[CellRun | None], launch: Kern
                 errors.append(f"the total time limit of {options.timeout_total:g} s was reached: "
                               "the remaining cells did not run")
                 break
+            channel = session.channel
             run = session.run(i, min(options.timeout_cell, remaining))
             runs[i] = run
-            watch.collect(role, run)
+            watch.collect(role, run, channel)
             if role.role == "preamble" and run.status != "ok":
                 errors.append(f"the grader's first cell failed ({run.error or run.status})")
             if run.status in ("timeout", "dead"):
@@ -731,7 +729,6 @@ def execute(nb: Any, roles: list[Item], runs: list[CellRun | None], launch: Kern
                     audit.append({"where": f"while {role.where()} ran",
                                   "text": f"the kernel was restarted ({run.error})"})
             if run.restarted:
-                watch.restarted()
                 if session.restarts > options.max_restarts:
                     errors.append(f"the kernel was restarted {session.restarts} times: grading stopped")
                     break
@@ -755,8 +752,9 @@ def _replay(session: KernelSession, done: list[int], deadline: float, options: G
         if remaining <= 0:
             errors.append("the total time limit was reached while replaying cells after a restart")
             return False
+        channel = session.channel
         run = session.run(i, min(options.timeout_cell, remaining))
-        watch.collect(roles[i], run)
+        watch.collect(roles[i], run, channel)
         nb.cells[i] = original
         if run.status in ("timeout", "dead"):
             errors.append(f"replaying {roles[i].where()} after a restart failed ({run.error}): grading stopped")
