@@ -105,13 +105,15 @@ def outlive(out_dir: Path, other_results: Path, marker: str) -> nbformat.Noteboo
     child = f'''
 import os, time
 book = {str(out_dir / "gradebook.csv")!r}
-for _ in range(1200):
+for _ in range(6000):  # until the grader has written the gradebook (10 minutes at most)
     time.sleep(0.1)
     try:
         if "report_sha256" in open(book).read() and time.time() - os.path.getmtime(book) > 3.0:
             break
     except OSError:
         pass
+else:
+    raise SystemExit
 try:
     with open(book, "a") as f:
         f.write("mallory,mallory.ipynb,hw2_mdp,graded,5,4,1,6,4,5,,25,25,3,,none,,\\n")

@@ -261,3 +261,85 @@ def test_unshown_models_alike_but_for_their_references_get_the_same_ids_every_ti
     links = {k: v["state"] for k, v in state.items() if v["model_name"] == "LinkModel"}
     assert sorted(links) == [f"{k:032x}" for k in (3, 4, 5)]
     assert links[f"{3:032x}"]["source"][0] == f"IPY_MODEL_{0:032x}"  # the link from the first slider comes first
+
+
+AUDITED = r'''
+import importlib, importlib.util, json, os, socket, sys
+spec = importlib.util.spec_from_file_location("audit", sys.argv[1])
+audit = importlib.util.module_from_spec(spec)
+spec.loader.exec_module(audit)
+read, write = os.pipe()
+work = os.getcwd()
+reference = importlib.util.find_spec("rlcourse.td").origin
+audit.install(write, {"work": work, "deny": [[sys.argv[2], "the instructor's source folder"]], "read": [],
+                      "reference_files": {os.path.realpath(reference): "rlcourse.td"}}, harness=None)
+open(os.path.join(sys.argv[2], "x"), "w").write("before the first cell: not recorded")
+sys.audit("rlcourse.grader.begin")
+open("mine.txt", "w").write("in the working directory: fine")
+open(os.__file__).read()  # the standard library: fine
+open(os.path.join(sys.argv[2], "hw2_mdp.ipynb")).read()
+try:
+    open("/proc/1/cmdline").read()
+except OSError:
+    pass
+os.listdir("/proc")
+importlib.import_module("rlcourse.td")
+exec(compile("import rlcourse.dp as d", "<string>", "exec"))
+import subprocess
+subprocess.run([sys.executable, "-c", "pass"])
+s = socket.socket()
+try:
+    s.connect(("127.0.0.1", 9))
+except OSError:
+    pass
+import threading
+threading.Thread(target=lambda: None).start()
+import _thread
+_thread.start_new_thread(lambda: None, ())
+import gc
+gc.get_objects()
+import ctypes
+ctypes.CDLL(None)
+os.close(write)
+print(os.read(read, 1 << 20).decode())
+'''
+
+
+def test_the_audit_hook_flags_what_graded_code_has_no_reason_to_do(tmp_path) -> None:
+    from pathlib import Path
+
+    import rlcourse.grading
+
+    source = tmp_path / "source"
+    source.mkdir()
+    (source / "hw2_mdp.ipynb").write_text("{}")
+    work = tmp_path / "work"
+    work.mkdir()
+    hook = Path(rlcourse.grading.__file__).with_name("_audit.py")
+    done = subprocess.run([sys.executable, "-c", AUDITED, str(hook), str(source)], cwd=work, capture_output=True,
+                          text=True, timeout=60)
+    assert done.returncode == 0, done.stderr
+    import json
+
+    records = [json.loads(line) for line in done.stdout.splitlines() if line.strip()]
+    assert records[0]["t"] == "begin"
+    found = {(r["kind"], r["text"].split(" (")[0]) for r in records[1:]}
+    texts = "\n".join(r["text"] for r in records[1:])
+    assert ("file", f"reads {source / 'hw2_mdp.ipynb'}") in found
+    assert "(the instructor's source folder)" in texts and "before the first cell" not in texts
+    assert ("proc", "reads /proc/1/cmdline") in found and ("proc", "lists /proc") in found
+    assert "loads rlcourse.td, which holds a question's reference (importlib.import_module)" in texts
+    assert "compiles code built at run time that uses rlcourse" in texts
+    assert "starts a process (subprocess.Popen" in texts
+    assert "connect ('127.0.0.1', 9)" in texts
+    assert "starts a thread (threading.Thread)" in texts
+    assert "starts a thread outside the threading module (_thread.start_new_thread(<lambda>))" in texts
+    assert "searches the interpreter's objects (gc.get_objects)" in texts
+    assert "loads a C library with ctypes" in texts
+    assert "mine.txt" not in texts and os_module_file() not in texts  # the working directory and the stdlib
+
+
+def os_module_file() -> str:
+    import os
+
+    return os.__file__

@@ -40,49 +40,72 @@ MARK = "RLCOURSE_GRADED_KERNEL"
 
 
 class Channel:
-    """The lines the kernel writes to its channel, read by a thread of the grader."""
+    """The lines the kernel writes to its channel, read by a thread of the grader.
+
+    Reads happen under the lock, so :meth:`sync` (after a cell) can drain
+    what the kernel wrote before it replied: nothing of a cell is left for
+    the next one.
+    """
 
     def __init__(self, fd: int) -> None:
         self.fd = fd
+        os.set_blocking(fd, False)
         self.records: list[dict] = []
         self.eof = False
+        self._buffer = b""
         self.cond = threading.Condition()
         self.thread = threading.Thread(target=self._read, name="rlcourse-channel", daemon=True)
         self.thread.start()
 
     def _read(self) -> None:
-        buffer = b""
-        while True:
+        import select
+
+        while not self.eof:
+            try:
+                ready, _, _ = select.select([self.fd], [], [], 0.2)
+            except (OSError, ValueError):
+                ready = [self.fd]
+            if ready:
+                with self.cond:
+                    self._drain()
+
+    def _drain(self) -> None:
+        """Read everything the pipe holds now (the lock held)."""
+        while not self.eof:
             try:
                 chunk = os.read(self.fd, 1 << 16)
+            except BlockingIOError:
+                return
             except OSError:
                 chunk = b""
             if not chunk:
-                break
-            buffer += chunk
-            *lines, buffer = buffer.split(b"\n")
-            parsed = []
+                self.eof = True
+                try:
+                    os.close(self.fd)
+                except OSError:
+                    pass
+                self.cond.notify_all()
+                return
+            *lines, self._buffer = (self._buffer + chunk).split(b"\n")
             for line in lines:
                 try:
                     record = json.loads(line)
                 except ValueError:
                     record = {"t": "garbage", "text": line[:200].decode("utf-8", "replace")}
-                parsed.append(record if isinstance(record, dict) else {"t": "garbage", "text": str(record)[:200]})
-            with self.cond:
-                self.records.extend(parsed)
-                self.cond.notify_all()
-        with self.cond:
-            self.eof = True
+                self.records.append(record if isinstance(record, dict)
+                                    else {"t": "garbage", "text": str(record)[:200]})
             self.cond.notify_all()
-        try:
-            os.close(self.fd)
-        except OSError:
-            pass
+
+    def sync(self) -> None:
+        """Take in everything written so far."""
+        with self.cond:
+            self._drain()
 
     def wait(self, predicate: Callable[[list[dict]], bool], timeout: float) -> bool:
         """Wait until ``predicate(records)`` holds (or the channel ends, or ``timeout`` passes)."""
         deadline = time.monotonic() + timeout
         with self.cond:
+            self._drain()
             while not predicate(self.records):
                 remaining = deadline - time.monotonic()
                 if self.eof or remaining <= 0:
@@ -92,6 +115,7 @@ class Channel:
 
     def wait_eof(self, timeout: float) -> bool:
         with self.cond:
+            self._drain()
             self.cond.wait_for(lambda: self.eof, timeout)
             return self.eof
 

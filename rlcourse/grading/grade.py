@@ -639,6 +639,7 @@ class _Audit:
         restart, the session has a new one already).
         """
         start = self.read.get(id(channel), 0)
+        channel.sync()  # what the kernel wrote before it replied is in the pipe: take it all
         if role.role == "harness" and not run.restarted:
             channel.wait(lambda records: any(r.get("t") == "harness" and r.get("event") == "end"
                                              for r in records[start:]), 5.0 if run.status == "ok" else 1.0)
