@@ -78,8 +78,10 @@ else
 	@echo "make test: all checks passed"
 endif
 
+# --dist loadscope: each test module on one worker, so that the grading tests' module fixtures (each grades
+# a class of submissions in fresh kernels) are built once, not once per worker.
 unit: $(STAMP)
-	$(BIN)/pytest -q -m "not browser" --doctest-modules -n $(JOBS) rlcourse tests
+	$(BIN)/pytest -q -m "not browser" --doctest-modules -n $(JOBS) --dist loadscope rlcourse tests
 
 nbval: $(STAMP)
 	$(NBVAL) $(NOTEBOOK_DIRS)
