@@ -125,8 +125,8 @@ def main() -> None:
         sandbox_rows = sandbox_cost(work)
     scores_1 = [r["score"] for r in reports_1]
     scores_2 = [r["score"] for r in reports_2]
-    if scores_1 != scores_2:
-        raise SystemExit("grading with --jobs 2 gave different scores from --jobs 1")
+    differ = [(a["submission"], a["score"], b["score"], (a["errors"] + b["errors"])[:1])
+              for a, b in zip(reports_1, reports_2) if a["score"] != b["score"]]
     rows = [
         ("1 submission, --jobs 1", one, one, "-"),
         (f"{CLASS_SIZE} submissions, --jobs 1 (baseline)", serial, serial / CLASS_SIZE, "1.00"),
@@ -136,6 +136,10 @@ def main() -> None:
     print(f"{'run':<44} {'wall time':>10} {'per submission':>15} {'speed-up / cost':>16}")
     for name, total, each, note in rows + sandbox_rows:
         print(f"{name:<44} {total:>9.1f}s {each:>14.2f}s {note:>16}")
+    if differ:  # a machine too loaded for the time limits: say which, and why
+        for name, one_job, two_jobs, why in differ:
+            print(f"DIFFERENT SCORES: {name}: {one_job:g} with --jobs 1, {two_jobs:g} with --jobs 2 {why}")
+        raise SystemExit("grading with --jobs 2 gave different scores from --jobs 1")
     print(f"scores: {sorted(set(scores_1))} (same with --jobs 1 and 2)")
 
 
