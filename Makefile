@@ -20,7 +20,7 @@ PIP      := $(BIN)/python -m pip install --quiet --no-compile -c tools/constrain
 BUILD    := _build
 CI_BUILD := $(BUILD)/ci
 JOBS     ?= 2
-NBVAL    := $(BIN)/pytest -p rlcourse._jupyter --nbval --nbval-current-env \
+NBVAL    := $(BIN)/pytest -p rlcourse.grading._kernel --nbval --nbval-current-env \
             --nbval-cell-timeout=600 --nbval-sanitize-with tests/nbval_sanitize.cfg \
             -n $(JOBS) --dist loadfile -q
 NOTEBOOK_DIRS := book exercises
@@ -91,8 +91,10 @@ else
 	@echo "make test: all checks passed"
 endif
 
+# --dist loadscope: each test module on one worker, so that the grading tests' module fixtures (each grades
+# a class of submissions in fresh kernels) are built once, not once per worker.
 unit: $(STAMP)
-	$(BIN)/pytest -q -m "not browser" --doctest-modules -n $(JOBS) rlcourse tests
+	$(BIN)/pytest -q -m "not browser" --doctest-modules -n $(JOBS) --dist loadscope rlcourse tests
 
 nbval: $(STAMP)
 	$(NBVAL) $(NOTEBOOK_DIRS)

@@ -12,8 +12,8 @@ whose math silently stays raw.
 they are what the code produces, so a reader's build needs no kernel.
 ``RLCOURSE_BOOK_EXECUTE=force`` (``make book-execute``) or ``=cache``
 executes them instead, with myst-nb and nbclient in this process; the fix in
-:mod:`rlcourse._jupyter` keeps notebooks with Output widgets from stalling
-for a whole cell timeout.
+:mod:`rlcourse.grading._kernel` keeps notebooks with Output widgets from
+stalling for a whole cell timeout.
 
 3. Homework pages. The "Homework" part renders the student notebooks of
 ``exercises/`` as they are. When Sphinx reads one, a note is put under its
@@ -89,7 +89,7 @@ def _homework_note(app: Sphinx, docname: str, source: list[str]) -> None:
 
 
 def setup(app: Sphinx) -> dict:
-    from rlcourse._jupyter import install_nbclient_stall_fix
+    from rlcourse.grading._kernel import install_nbclient_stall_fix
 
     install_nbclient_stall_fix()
     # Before Sphinx validates html_static_path (a config-inited handler at priority 800).

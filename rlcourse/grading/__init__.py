@@ -12,9 +12,12 @@ Instructors use the command line (see :mod:`rlcourse.cli`)::
 
 Modules
 -------
+_cases
+    :class:`Case` and :func:`make`: test cases as data, and the factories
+    that build their inputs (numpy only; shared with the harness).
 questions
-    :class:`~rlcourse.grading.questions.Question`, :class:`Case`,
-    :func:`make`: what a graded question is; the bank, by id.
+    :class:`~rlcourse.grading.questions.Question`: what a graded question
+    is; the bank, by id.
 compare
     RL-aware comparisons (values up to the solver's guarantee, policies up
     to ties, statistics over seeds).
@@ -23,11 +26,18 @@ check
 markers
     The solution / hidden-test markers of the source notebooks.
 assign
-    Source notebooks -> student notebooks.
+    Source notebooks -> student notebooks (the solutions graded first).
 grade, report
-    Batch grading in fresh kernels; JSON reports, CSV gradebook, Gradescope.
-hw2
-    The questions of homework 2 ("MDP").
+    Batch grading in fresh, sandboxed kernels; JSON reports, CSV gradebook
+    with report digests (``--verify``), Gradescope.
+hw2, hw3, walker_project
+    The questions of each homework.
+
+The machinery of a graded kernel, private: ``_harness`` (runs the cases in
+the kernel), ``_launch`` (starts the kernel: limits, audit hook),
+``_audit`` (the hook and its flags), ``_sandbox`` (bubblewrap),
+``_session`` (drives the kernel, reads its channel) and ``_kernel`` (the
+nbclient fixes shared with the book build and nbval).
 
 ``assign`` and ``grade`` need the optional ``grade`` extra
 (``pip install "rlcourse[grade]"``: nbformat, nbclient, ipykernel); the rest
@@ -37,6 +47,7 @@ needs numpy only.
 from __future__ import annotations
 
 from rlcourse.grading.check import check, hidden_cases
-from rlcourse.grading.questions import Case, Make, Question, get_question, make
+from rlcourse.grading._cases import Case, Make, make
+from rlcourse.grading.questions import Question, get_question
 
 __all__ = ["Case", "Make", "Question", "check", "get_question", "hidden_cases", "make"]

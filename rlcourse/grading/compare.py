@@ -52,6 +52,7 @@ __all__ = [
     "means_agree_over_seeds",
     "num",
     "policy_up_to_ties",
+    "seed_arrays",
     "values_close",
 ]
 
@@ -61,10 +62,11 @@ SHOW = 3
 
 @dataclass(frozen=True)
 class Verdict:
-    """Whether an answer is correct, and what to tell the student."""
+    """Whether an answer is correct, what to tell the student, and (optionally) a hint."""
 
     passed: bool
     message: str = ""
+    hint: str = ""
 
 
 class Mismatch(Exception):
@@ -267,7 +269,7 @@ def values_close(expected: np.ndarray, got: Any, *, atol: float, name: str = "v"
     Examples
     --------
     >>> values_close(np.array([8.0, 10.0]), np.array([8.0, 10.0 + 1e-7]), atol=1e-6)
-    Verdict(passed=True, message='')
+    Verdict(passed=True, message='', hint='')
     >>> print(values_close(np.array([8.0, 10.0]), np.array([7.0, 10.0]), atol=1e-6,
     ...                    labels=("A", "B")).message)
     v is off by more than 1e-06 at 1 of 2 states (largest error 1):
@@ -442,7 +444,7 @@ def mean_close_over_seeds(truth: float, samples: Sequence[Any], *, z: float = 4.
                           f"{num(truth)} (allowed: {num(allowed)}, that is {z:g} standard errors)")
 
 
-def _seed_arrays(samples: Sequence[Any], name: str, shape: tuple[int, ...]) -> np.ndarray:
+def seed_arrays(samples: Sequence[Any], name: str, shape: tuple[int, ...]) -> np.ndarray:
     """The answers of a seeded case as one float array of shape ``(n,) + shape``, or raise :class:`Mismatch`."""
     if not isinstance(samples, (list, tuple)):
         raise Mismatch(f"{name}: expected one answer per seed; got {describe(samples)}")
@@ -509,7 +511,7 @@ def means_agree_over_seeds(reference: Any, samples: Sequence[Any], *, z: float =
     m, K = ref.shape
     shape = (K,) if np.ndim(reference) == 2 else ()
     try:
-        x = _seed_arrays(samples, name, shape).reshape(-1, K)
+        x = seed_arrays(samples, name, shape).reshape(-1, K)
     except Mismatch as err:
         return Verdict(False, str(err))
     n = x.shape[0]
@@ -560,7 +562,7 @@ def close_in_enough_seeds(truth: Any, samples: Sequence[Any], *, atol: float, mi
     """
     exact = np.asarray(truth, dtype=np.float64)
     try:
-        x = _seed_arrays(samples, name, exact.shape)
+        x = seed_arrays(samples, name, exact.shape)
     except Mismatch as err:
         return Verdict(False, str(err))
     errors = np.abs(x - exact).reshape(len(x), -1).max(axis=1, initial=0.0)
@@ -578,7 +580,9 @@ def frequencies_match(probabilities: Any, samples: Sequence[Any], *, z: float = 
                       labels: Sequence[Hashable] | None = None) -> Verdict:
     r"""A random choice whose frequencies over many seeds match its probabilities.
 
-    Each sample must be an index in ``0 .. K-1``.  With ``n`` samples, the
+    Each sample must be an integer index in ``0 .. K-1`` (an ``int`` or a
+    numpy integer: a float, even ``1.0``, is refused, as it is most likely a
+    value of ``Q`` returned in place of an action).  With ``n`` samples, the
     frequency ``f_k`` of index ``k`` passes when ``|f_k - p_k| \le z
     \sqrt{p_k (1 - p_k) / n}``: a binomial test per index (an index of
     probability 0 or 1 must have frequency exactly 0 or 1).
@@ -600,9 +604,12 @@ def frequencies_match(probabilities: Any, samples: Sequence[Any], *, z: float = 
     for i, x in enumerate(samples):
         if isinstance(x, np.ndarray) and x.ndim == 0:
             x = x[()]
-        ok = isinstance(x, (int, np.integer)) and not isinstance(x, (bool, np.bool_)) or \
-            isinstance(x, (float, np.floating)) and float(x).is_integer()
-        if not ok:
+        if isinstance(x, (float, np.floating)):
+            return Verdict(False, f"{name} should be an integer index in 0..{K - 1}; call {i + 1} returned "
+                                  f"{describe(x)}, a float",
+                           hint=f"return the index of the action (an int, as np.argmax or rng.integers give), "
+                                f"not its value: a float such as {num(x)} looks like a value Q(s, a)")
+        if not isinstance(x, (int, np.integer)) or isinstance(x, (bool, np.bool_)):
             return Verdict(False, f"{name} should be an integer index in 0..{K - 1}; call {i + 1} returned {describe(x)}")
         if not 0 <= int(x) < K:
             return Verdict(False, f"{name} should be an index in 0..{K - 1}; call {i + 1} returned {int(x)}")
