@@ -14,9 +14,12 @@ BIN      := $(VENV)/bin
 STAMP    := $(VENV)/.rlcourse-installed
 BOOK_STAMP := $(VENV)/.rlcourse-book
 LAB_STAMP := $(VENV)/.rlcourse-lab
-# No byte-compilation at install: it is a third of the install time, and Python
-# writes the .pyc files of what is really imported on first use.
-PIP      := $(BIN)/python -m pip install --quiet --no-compile -c tools/constraints.txt
+# Packages are installed by uv (from PyPI, into .venv, pinned by tools/constraints.txt):
+# measured here, 22 s for everything `make test` needs against 80 s with pip, on a
+# budget of 6 minutes for the whole of `make test`. uv itself comes from PyPI by pip.
+# It does not byte-compile: Python writes the .pyc files of what is imported on first use.
+UV       := $(BIN)/uv
+PIP      := $(UV) pip install --quiet --python $(BIN)/python -c tools/constraints.txt
 BUILD    := _build
 CI_BUILD := $(BUILD)/ci
 JOBS     ?= 2
@@ -53,6 +56,7 @@ help:
 $(BIN)/python:
 	@$(PYTHON) -c 'import sys; sys.exit(0 if sys.version_info >= (3, 11) else "rlcourse needs Python >= 3.11; found " + sys.version.split()[0] + " (set PYTHON=python3.11)")'
 	$(PYTHON) -m venv $(VENV)
+	$(BIN)/python -m pip install --quiet --disable-pip-version-check -c tools/constraints.txt uv
 
 $(BOOK_STAMP): pyproject.toml tools/constraints.txt | $(BIN)/python
 	$(PIP) -e ".[book]"
