@@ -7,6 +7,7 @@ import warnings
 import gymnasium as gym
 import numpy as np
 import pytest
+from gymnasium.utils import seeding
 from gymnasium.utils.env_checker import check_env
 
 import rlcourse.envs
@@ -209,6 +210,26 @@ def test_render_without_mode_warns_and_returns_none():
         assert env.render() is None
 
 
+def test_draws_are_the_draws_of_generator_choice():
+    """The env samples from cumulative distributions built once; a twin generator calling
+    ``choice(n, p=...)`` on the env's own table finds the same states, and both end in the same state."""
+    env = GridWorld(layout=["S..+", ".#S-", "S..."], noise=0.3)
+    twin, _ = seeding.np_random(11)  # the generator reset(seed=11) makes
+    n_starts = len(env.initial_state_distrib)
+    env.reset(seed=11)
+    assert env.s == twin.choice(n_starts, p=env.initial_state_distrib)
+    actions = np.random.default_rng(0).integers(4, size=5000)
+    for k, a in enumerate(actions):
+        outcomes = env.P[env.s][int(a)]
+        i = twin.choice(len(outcomes), p=[o[0] for o in outcomes]) if len(outcomes) > 1 else 0
+        s_next, reward, terminated, _, info = env.step(a if k % 2 else int(a))  # numpy and Python integers
+        assert (s_next, reward, terminated, info["prob"]) == outcomes[i][1:2] + outcomes[i][2:4] + outcomes[i][:1]
+        if terminated:
+            env.reset()
+            assert env.s == twin.choice(n_starts, p=env.initial_state_distrib)
+    assert env.np_random.bit_generator.state == twin.bit_generator.state
+
+
 def test_errors():
     with pytest.raises(ValueError, match="render_mode must be one of"):
         GridWorld(render_mode="human")
@@ -218,6 +239,9 @@ def test_errors():
     env.reset(seed=0)
     with pytest.raises(ValueError, match="action must be an integer in 0..3; got 4"):
         env.step(4)
+    for bad in (-1, 1.0, "1", np.int64(4), None):
+        with pytest.raises(ValueError, match="action must be an integer in 0..3"):
+            env.step(bad)
 
 
 @pytest.mark.parametrize(

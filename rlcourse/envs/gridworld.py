@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from bisect import bisect_right
 from collections.abc import Mapping, Sequence
 from typing import Any
 
@@ -180,20 +181,24 @@ class GridWorld(gym.Env):
             }
             for s in range(S)
         }
+        # What Generator.choice(n, p=p) builds from p on every call, built once: the same draw is then
+        # one uniform number and a search (the step costs a third as much; test_gridworld checks the bits).
+        self._start_cdf = _cdf(model.initial)
+        self._outcome_cdfs = {(s, a): _cdf([o[0] for o in outs]) for s, acts in self.P.items() for a, outs in acts.items()}
         self.s: int | None = None
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
         super().reset(seed=seed)
-        self.s = int(self.np_random.choice(len(self.initial_state_distrib), p=self.initial_state_distrib))
+        self.s = _choose(self.np_random, self._start_cdf)
         return self.s, {"label": self.coords[self.s]}
 
     def step(self, action: int):
         if self.s is None:
             raise RuntimeError("call reset() before step()")
-        if not self.action_space.contains(action):
+        if not (type(action) is int and 0 <= action < self.action_space.n) and not self.action_space.contains(action):
             raise ValueError(f"action must be an integer in 0..{self.action_space.n - 1}; got {action!r}")
         outcomes = self.P[self.s][int(action)]
-        i = int(self.np_random.choice(len(outcomes), p=[o[0] for o in outcomes])) if len(outcomes) > 1 else 0
+        i = _choose(self.np_random, self._outcome_cdfs[self.s, int(action)]) if len(outcomes) > 1 else 0
         p, s_next, reward, terminated = outcomes[i]
         self.s = s_next
         # truncated=False: the time limit is added by gymnasium.make.
@@ -262,3 +267,15 @@ class GridWorld(gym.Env):
             disc = (yy - c / 2 + 0.5) ** 2 + (xx - c / 2 + 0.5) ** 2 <= (0.3 * c) ** 2
             image[y0:y0 + c, x0:x0 + c][disc] = self.colors["agent"]
         return image
+
+
+def _cdf(p: Sequence[float]) -> tuple[float, ...]:
+    """The cumulative distribution ``Generator.choice`` computes from ``p``: a cumulative sum, divided by its end."""
+    cdf = np.asarray(p, dtype=float).cumsum()
+    cdf /= cdf[-1]
+    return tuple(cdf.tolist())
+
+
+def _choose(rng: np.random.Generator, cdf: tuple[float, ...]) -> int:
+    """``rng.choice(len(cdf), p=p)`` from ``p``'s cumulative distribution: one uniform, the same index, the same bits."""
+    return bisect_right(cdf, rng.random())
