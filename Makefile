@@ -37,7 +37,7 @@ export OPENBLAS_NUM_THREADS := 1
 export OMP_NUM_THREADS := 1
 export MKL_NUM_THREADS := 1
 
-.PHONY: help book book-execute lab test unit nbval portable portable-blas book-strict browser execute assign bench clean distclean
+.PHONY: help book book-execute lab test unit nbval portable portable-blas book-strict browser book-and-browser execute assign bench clean distclean
 
 help:
 	@echo "make book   - build the HTML book from the stored outputs into $(BUILD)/html (first run sets up $(VENV))"
@@ -88,7 +88,17 @@ book-execute: $(BOOK_STAMP)
 	@echo
 	@echo "The book, computed here: $(abspath $(BUILD)/html/index.html)"
 
-test: unit nbval book-strict browser
+# The checks run side by side (make's -j3): the unit tests and nbval each on $(JOBS) workers, and the
+# strict build followed by the browser check. Each spends much of its time waiting (for a kernel to
+# start, a grader's timeout, a page to render), so together they keep both cores busy. Each check's
+# output is printed, whole, when it ends.
+# (GNU make >= 4 for --output-sync; an older make, e.g. macOS's 3.81, runs them one after the other.)
+ifneq ($(filter output-sync,$(.FEATURES)),)
+TEST_PARALLEL := -j3 --output-sync=target
+endif
+test: $(STAMP)
+	@echo "make test: unit tests, nbval, and the strict book build + browser check$(if $(TEST_PARALLEL), side by side (each one's output when it ends),)"
+	@$(MAKE) --no-print-directory $(TEST_PARALLEL) unit nbval book-and-browser
 ifeq ($(CHROMIUM),)
 	@echo "make test: all checks passed, but the browser check was SKIPPED: Chromium is not installed ($(INSTALL_CHROMIUM), then make browser)"
 else
@@ -118,6 +128,9 @@ portable-blas: $(STAMP)
 book-strict: $(STAMP)
 	rm -rf $(CI_BUILD)
 	$(BIN)/jupyter-book build . --all -W --keep-going --path-output $(CI_BUILD)
+
+book-and-browser: book-strict
+	@$(MAKE) --no-print-directory browser
 
 # One Chromium for all pages. Without Chromium the check is skipped (and `make test`
 # says so in its last line), except in CI (CI=true), where it must run.
