@@ -292,17 +292,18 @@ def test_termination_stops_the_bootstrap(replay):
 
 
 def test_dqn_learns_cartpole():
-    # The default configuration (40 000 steps, about 10 s here), seed 0: the greedy policy
-    # balances for 226 steps on average over 10 evaluation episodes (seeds 1-3 of training:
-    # 256, 229, 282). A random policy lasts about 22 steps; the untrained network about 9.
+    # The default configuration but half its 40 000 steps (exploration still decays over the first
+    # 10 000), seed 0: the greedy policy balances for 172 steps on average over 10 evaluation
+    # episodes, the last 20 training episodes for 200. A random policy lasts about 22 steps; the
+    # untrained network about 9. (With all 40 000 steps: 226; seeds 1-3: 256, 229, 282.)
     env = gym.make("CartPole-v1")
-    result = dqn(env, DQNConfig(), seed=0, progress=False)
+    result = dqn(env, DQNConfig(total_steps=20_000), seed=0, progress=False)
     greedy = evaluate(env, result.net, episodes=10, seed=100)
     untrained = evaluate(env, nn.init_mlp([4, 64, 64, 2], rng=0), episodes=10, seed=100)
     assert greedy.mean() >= 150
     assert untrained.mean() < 30
     assert result.episode_returns[-20:].mean() >= 100  # training episodes too (epsilon = 0.05)
-    assert result.steps == 40_000 and result.episode_ends[-1] <= 40_000
+    assert result.steps == 20_000 and result.episode_ends[-1] <= 20_000
     assert result.episode_lengths.sum() == result.episode_ends[-1]
     np.testing.assert_array_equal(result.episode_returns, result.episode_lengths)  # reward 1 per step
 
