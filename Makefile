@@ -59,7 +59,7 @@ $(BOOK_STAMP): pyproject.toml tools/constraints.txt | $(BIN)/python
 	@touch $@
 
 $(STAMP): pyproject.toml tools/constraints.txt | $(BIN)/python
-	$(PIP) -e ".[book,test,grade,student]"
+	$(PIP) -e ".[book,test,grade,student,cluster]"
 	@touch $(BOOK_STAMP) $(LAB_STAMP) $@
 
 $(LAB_STAMP): pyproject.toml tools/constraints.txt | $(BIN)/python

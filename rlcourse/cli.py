@@ -3,8 +3,8 @@
 ::
 
     rlcourse assign SOURCE_DIR --out DIR
-    rlcourse grade SUBMISSION.ipynb... --source SOURCE_DIR --out DIR [--jobs N]
-                   [--sandbox auto|bwrap|none|required] [--assignment NAME]
+    rlcourse grade SUBMISSION.ipynb... --source SOURCE_DIR --out DIR [--jobs N | --dask ADDRESS|local:N]
+                   [--resume] [--sandbox auto|bwrap|none|required] [--assignment NAME]
                    [--timeout-cell S] [--timeout-total S] [--memory-limit MB]
     rlcourse grade --verify DIR [--digest SHA256]
 
@@ -17,7 +17,9 @@ kept, and the new version is written beside it as ``<name>.new.ipynb``.
 ``DIR/<submission>/report.json``, ``results.json`` (Gradescope),
 ``graded.ipynb`` and ``DIR/gradebook.csv``, each kernel in a sandbox
 (bubblewrap) unless ``--sandbox none``; ``--verify DIR`` says which reports
-changed after grading.  See :mod:`rlcourse.grading`.
+changed after grading; ``--dask`` grades on a Dask cluster
+(:mod:`rlcourse.grading._cluster`), ``--resume`` keeps the reports of an
+earlier run whose submission and source are unchanged.  See :mod:`rlcourse.grading`.
 
 Both need the ``grade`` extra: ``pip install "rlcourse[grade]"``.
 """
@@ -62,6 +64,12 @@ def _parser() -> argparse.ArgumentParser:
                    help="check an output folder: which reports changed after grading (no grading)")
     g.add_argument("--digest", metavar="SHA256", help="with --verify: the gradebook's SHA-256 the grader printed")
     g.add_argument("--jobs", type=int, default=1, metavar="N", help="submissions graded in parallel (1)")
+    g.add_argument("--dask", metavar="ADDRESS",
+                   help="grade on a Dask cluster: its scheduler's address (tcp://host:8786), or local:N for N "
+                        'worker processes here (needs "rlcourse[cluster]")')
+    g.add_argument("--resume", action="store_true",
+                   help="keep the reports of submissions graded before whose file and source are unchanged; "
+                        "grade the others, and write the gradebook of all")
     g.add_argument("--timeout-cell", type=float, default=60.0, metavar="S", help="seconds per cell (60)")
     g.add_argument("--timeout-total", type=float, default=600.0, metavar="S", help="seconds per submission (600)")
     g.add_argument("--memory-limit", type=int, default=2048, metavar="MB",
@@ -105,13 +113,19 @@ def main(argv: list[str] | None = None) -> int:
 
         options = GradeOptions(timeout_cell=args.timeout_cell, timeout_total=args.timeout_total,
                                memory_limit_mb=args.memory_limit, sandbox=args.sandbox, assignment=args.assignment)
-        reports = grade(args.submissions, args.source, args.out, jobs=args.jobs, options=options,
-                        progress=not args.no_progress)
+        reports = grade(args.submissions, args.source, args.out, jobs=args.jobs, dask=args.dask, resume=args.resume,
+                        options=options, progress=not args.no_progress)
         print(f"reports in {args.out}; gradebook: {args.out / 'gradebook.csv'}")
         return 1 if any(r["status"] == "failed" for r in reports) else 0
     except (MarkerError, FileNotFoundError, ValueError, RuntimeError, SandboxUnavailable) as err:
         print(f"rlcourse {args.command}: {err}", file=sys.stderr)
         return 2
+    except KeyboardInterrupt:
+        if args.command != "grade":
+            raise
+        print(f"rlcourse grade: interrupted; the reports written so far are in {args.out} (the gradebook lists "
+              "them): run the same command with --resume to grade the rest", file=sys.stderr)
+        return 130
 
 
 if __name__ == "__main__":

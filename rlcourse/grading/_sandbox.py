@@ -133,9 +133,13 @@ def _git_dirs(folder: Path) -> list[Path]:
     return found
 
 
-def hidden_paths(source_dir: Path, out_dir: Path, submissions: Iterable[Path], tmp_root: Path) -> list[Path]:
-    """Everything the sandbox hides (see the module docstring)."""
-    paths = [Path(source_dir), Path(out_dir), *(Path(p).parent for p in submissions), Path(tmp_root)]
+def hidden_paths(source_dir: Path, out_dir: Path, submission_dirs: Iterable[Path], tmp_root: Path) -> list[Path]:
+    """Everything the sandbox hides (see the module docstring); ``submission_dirs`` are the submissions' folders.
+
+    Paths that do not exist here (a Dask worker on another machine than
+    the grader's client) are left out when the masks are made.
+    """
+    paths = [Path(source_dir), Path(out_dir), *map(Path, submission_dirs), Path(tmp_root)]
     paths += _git_dirs(Path(source_dir).resolve())
     paths += [Path.home(), Path("/home"), Path("/root"), Path("/tmp"), Path("/var/tmp"), Path("/run")]
     unique = []

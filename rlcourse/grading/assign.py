@@ -40,7 +40,7 @@ from typing import Any, Literal
 from rlcourse.grading.markers import SourceNotebook, parse_source, student_notebook
 
 __all__ = ["AssignResult", "SolutionsFail", "assign", "check_solutions", "content_hash", "execute_notebook",
-           "is_unmodified", "load_sources", "merge_streams", "need_grade_extra"]
+           "is_unmodified", "load_sources", "merge_streams", "need_grade_extra", "source_paths"]
 
 HASH_KEY = "generated_sha256"
 
@@ -104,17 +104,22 @@ def check_solutions(sources: list[SourceNotebook], *, timeout: int = 600, sandbo
                             "was written:\n  " + "\n  ".join(problems))
 
 
-def load_sources(source_dir: Path) -> list[SourceNotebook]:
-    """Parse every ``*.ipynb`` directly in ``source_dir`` (sorted by name)."""
-    import nbformat
-
+def source_paths(source_dir: Path) -> list[Path]:
+    """The source notebooks: every ``*.ipynb`` directly in ``source_dir`` (sorted by name)."""
     source_dir = Path(source_dir)
     if not source_dir.is_dir():
         raise FileNotFoundError(f"{source_dir}: no such source folder")
     paths = sorted(p for p in source_dir.glob("*.ipynb") if not p.name.endswith(".new.ipynb"))
     if not paths:
         raise FileNotFoundError(f"{source_dir}: no source notebooks (*.ipynb)")
-    return [parse_source(nbformat.read(p, as_version=4), str(p)) for p in paths]
+    return paths
+
+
+def load_sources(source_dir: Path) -> list[SourceNotebook]:
+    """Parse every source notebook in ``source_dir`` (:func:`source_paths`)."""
+    import nbformat
+
+    return [parse_source(nbformat.read(p, as_version=4), str(p)) for p in source_paths(source_dir)]
 
 
 def content_hash(nb: Any) -> str:

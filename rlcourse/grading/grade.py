@@ -79,7 +79,8 @@ from rlcourse.grading._session import INJECTED, CellRun, KernelLaunch, KernelSes
 from rlcourse.grading.markers import SourceNotebook, student_source
 from rlcourse.grading.questions import CaseResult, evaluate_case, get_question, settle_hints
 
-__all__ = ["GradeOptions", "grade", "grade_submission", "submission_names", "verify"]
+__all__ = ["GradeOptions", "Sources", "Task", "grade", "grade_notebook", "grade_submission", "grade_task",
+           "submission_names", "verify"]
 
 _log = logging.getLogger("rlcourse.grading.kernel")
 _log.addHandler(logging.NullHandler())
@@ -386,18 +387,24 @@ def _score_question(question_id: str, cases: list[Case], events: list[dict], run
 
 @dataclass
 class Graded:
-    """What grading one submission gives: the report, and the executed copy to store (or None)."""
+    """What grading one submission gives: the report, and the executed copy to store (or None).
+
+    ``final`` is False when the grader, not the submission, failed (a bug,
+    a worker that died, a worker with another rlcourse): such a report
+    records no content hash, so ``--resume`` grades the submission again.
+    """
 
     report: dict
     stored: Any = None
+    final: bool = True
 
 
-def _failed(base: dict, message: str, *, flags: Sequence[str] = ()) -> Graded:
+def _failed(base: dict, message: str, *, flags: Sequence[str] = (), final: bool = True) -> Graded:
     from rlcourse.grading import report as reporting
 
     report = reporting.failed(base, message)
     report["flags"] = list(dict.fromkeys([*flags, *report["flags"]]))
-    return Graded(report)
+    return Graded(report, final=final)
 
 
 def tree_digest(folder: Path) -> dict[str, str]:
@@ -448,23 +455,44 @@ def _reference_files(questions: Sequence[str]) -> dict[str, str]:
 def grade_submission(path: Path, sources: dict[str, SourceNotebook], name: str,
                      options: GradeOptions = GradeOptions(), *, source_dir: Path | None = None,
                      out_dir: Path | None = None, submissions: Sequence[Path] = ()) -> Graded:
-    """Grade one submission; returns its report (see :mod:`report`) and the executed copy, writes nothing.
+    """Grade the notebook at ``path``: :func:`grade_notebook` of its bytes (writes nothing).
 
-    ``source_dir``, ``out_dir`` and ``submissions`` are what the sandbox
-    hides (and, without a sandbox, what the audit hook watches for).
+    ``submissions`` (files) are the notebooks of the class, whose folders
+    the sandbox hides along with ``source_dir`` and ``out_dir``.
+    """
+    path = Path(path)
+    try:
+        data = path.read_bytes()
+    except OSError as err:
+        return _failed({"submission": name, "file": path.name, "sandbox": _sandbox.choose(options.sandbox)[0]},
+                       f"cannot read the notebook: {type(err).__name__}: {err}")
+    return grade_notebook(data, path.name, sources, name, options, source_dir=source_dir, out_dir=out_dir,
+                          submission_dirs=_folders(submissions or [path]))
+
+
+def grade_notebook(data: bytes, file_name: str, sources: dict[str, SourceNotebook], name: str,
+                   options: GradeOptions = GradeOptions(), *, source_dir: Path | None = None,
+                   out_dir: Path | None = None, submission_dirs: Sequence[Path] = ()) -> Graded:
+    """Grade one submission, given as its file's bytes and name; returns its report and executed copy.
+
+    The one way a submission is graded: by :func:`grade_submission`
+    (``rlcourse assign``'s check of the solutions) and by :func:`grade_task`,
+    which the local process pool and the Dask workers run.  It writes
+    nothing but its own temporary folder.  ``source_dir``, ``out_dir`` and
+    ``submission_dirs`` are the grader's folders that the sandbox hides (and,
+    without a sandbox, that the audit hook watches for); where one does not
+    exist (a worker on another machine) there is nothing to hide.
     """
     import nbformat
 
     started = time.perf_counter()
-    path = Path(path)
     sandbox, _ = _sandbox.choose(options.sandbox)
-    base = {"submission": name, "file": path.name, "sandbox": sandbox}
+    base = {"submission": name, "file": file_name, "sandbox": sandbox}
     try:
-        text = path.read_text(encoding="utf-8")
-        submission = nbformat.reads(text, as_version=4)
+        submission = nbformat.reads(data.decode("utf-8"), as_version=4)
     except Exception as err:
         return _failed(base, f"cannot read the notebook: {type(err).__name__}: {err}")
-    assignment, problem = identify(submission, path, sources, options.assignment)
+    assignment, problem = identify(submission, Path(file_name), sources, options.assignment)
     if problem is not None:
         return _failed(base, problem, flags=[problem])
     source = sources[assignment]
@@ -481,14 +509,14 @@ def grade_submission(path: Path, sources: dict[str, SourceNotebook], name: str,
         work, ipc = tmp / "work", tmp / "ipc"
         work.mkdir()
         ipc.mkdir()
-        shutil.copyfile(path, work / path.name)  # the student's file is only ever read
+        (work / file_name).write_bytes(data)  # a copy: the student's file is only ever read
         _seed_matplotlib_cache(work / ".config" / "matplotlib")
         hidden = _sandbox.hidden_paths(source_dir or Path(source.path).parent, out_dir or tmp / "out",
-                                       submissions or [path], tmp)
+                                       submission_dirs, tmp)
         deny = [] if sandbox == "bwrap" else [
             [str(Path(source_dir or Path(source.path).parent).resolve()), "the instructor's source folder"],
             *([[str(Path(out_dir).resolve()), "the grader's output folder"]] if out_dir else []),
-            *[[str(Path(p).resolve().parent), "the submissions' folder"] for p in (submissions or [path])],
+            *[[str(Path(p).resolve()), "the submissions' folder"] for p in submission_dirs],
             [str(tmp.resolve()), "the grader's temporary folder"]]
         deny = [d for d in deny if not work.resolve().is_relative_to(d[0])]
         launch = KernelLaunch(
@@ -829,47 +857,224 @@ def submission_names(paths: Sequence[Path]) -> list[str]:
 # A class
 # ----------------------------------------------------------------------
 
-_SOURCES: dict[str, dict[str, SourceNotebook]] = {}
+def _folders(paths: Sequence[Path]) -> list[Path]:
+    """The folders that hold ``paths``: the one folder common to all (unless it is ``/``), else each parent.
+
+    Examples
+    --------
+    >>> _folders([Path("/c/subs/ann/hw.ipynb"), Path("/c/subs/bob/hw.ipynb")])
+    [PosixPath('/c/subs')]
+    >>> _folders([Path("/a/x.ipynb"), Path("/b/y.ipynb")])
+    [PosixPath('/a'), PosixPath('/b')]
+    """
+    parents = sorted({Path(os.path.abspath(p)).parent for p in paths})
+    if not parents:
+        return []
+    common = Path(os.path.commonpath([str(p) for p in parents]))
+    return [common] if common != Path(common.anchor) else parents
 
 
-def _sources(source_dir: str) -> dict[str, SourceNotebook]:
-    from rlcourse.grading.assign import load_sources
+@dataclass(frozen=True)
+class Sources:
+    """The source notebooks of a run, as data: what travels to the workers with the tasks.
 
-    if source_dir not in _SOURCES:
-        _SOURCES[source_dir] = {s.name: s for s in load_sources(Path(source_dir))}
-    return _SOURCES[source_dir]
+    A worker never reads the instructor's folder: it parses these bytes
+    (hidden tests included) in its own process.  ``folder`` is the
+    grader's source folder, for the sandbox to hide where it exists.
+    """
+
+    folder: str
+    files: tuple[tuple[str, bytes], ...]  # (assignment name, the notebook's bytes), sorted by name
+
+    @classmethod
+    def read(cls, folder: Path) -> Sources:
+        """The source notebooks in ``folder``, each parsed once here to report any problem before grading."""
+        from rlcourse.grading.assign import source_paths
+
+        folder = Path(folder).resolve()
+        sources = cls(str(folder), tuple((p.stem, p.read_bytes()) for p in source_paths(folder)))
+        sources.parsed()
+        return sources
+
+    def digest(self, name: str | None = None) -> str:
+        """SHA-256 of the source notebook ``name``; of all of them (names and contents) for None."""
+        if name is not None:
+            return hashlib.sha256(dict(self.files)[name]).hexdigest()
+        whole = hashlib.sha256()
+        for n, data in self.files:
+            whole.update(f"{n}\0{hashlib.sha256(data).hexdigest()}\0".encode())
+        return whole.hexdigest()
+
+    def parsed(self) -> dict[str, SourceNotebook]:
+        """The parsed source notebooks by name (parsed once per process)."""
+        import nbformat
+
+        from rlcourse.grading.markers import parse_source
+
+        key = self.digest()
+        if key not in _PARSED:
+            _PARSED[key] = {name: parse_source(nbformat.reads(data.decode("utf-8"), as_version=4),
+                                               str(Path(self.folder) / f"{name}.ipynb"))
+                            for name, data in self.files}
+        return _PARSED[key]
 
 
-def _grade_task(path: str, name: str, source_dir: str, out_dir: str, options: GradeOptions,
-                submissions: tuple[str, ...] = ()) -> Graded:
-    """One submission, in a worker process or in this one; never raises."""
+_PARSED: dict[str, dict[str, SourceNotebook]] = {}
+
+
+@dataclass(frozen=True)
+class Task:
+    """One submission to grade, as data: with :class:`Sources`, all that a worker needs.
+
+    ``out_dir`` and ``submission_dirs`` are the grader's folders (hidden
+    by the sandbox where they exist); ``version`` is the grader's rlcourse.
+    """
+
+    name: str
+    file: str
+    data: bytes
+    options: GradeOptions
+    out_dir: str
+    submission_dirs: tuple[str, ...]
+    version: str
+
+
+def grade_task(task: Task, sources: Sources) -> Graded:
+    """Grade one task; what every worker runs (the local pool's processes and Dask's); never raises."""
+    import rlcourse
+
+    base = {"submission": task.name, "file": task.file, "sandbox": task.options.sandbox}
+    if rlcourse.__version__ != task.version:
+        return _failed(base, f"this worker has rlcourse {rlcourse.__version__}, the grader {task.version}: "
+                             "not graded", final=False)
     try:
-        return grade_submission(Path(path), _sources(source_dir), name, options, source_dir=Path(source_dir),
-                                out_dir=Path(out_dir), submissions=[Path(p) for p in submissions or (path,)])
+        return grade_notebook(task.data, task.file, sources.parsed(), task.name, task.options,
+                              source_dir=Path(sources.folder), out_dir=Path(task.out_dir),
+                              submission_dirs=[Path(d) for d in task.submission_dirs])
     except Exception as err:  # a grader bug must not lose the other submissions
         import traceback
 
         where = traceback.extract_tb(err.__traceback__)[-1]
-        _log.error("grading %s failed", name, exc_info=err)
-        return _failed({"submission": name, "file": Path(path).name, "sandbox": options.sandbox},
-                       f"the grader failed on this submission: {type(err).__name__}: {err} "
-                       f"({Path(where.filename).name}, line {where.lineno})")
+        _log.error("grading %s failed", task.name, exc_info=err)
+        return _failed(base, f"the grader failed on this submission: {type(err).__name__}: {err} "
+                             f"({Path(where.filename).name}, line {where.lineno})", final=False)
 
 
-def grade(paths: Sequence[Path], source_dir: Path, out_dir: Path, *, jobs: int = 1,
-          options: GradeOptions = GradeOptions(), progress: bool = True,
-          log: Callable[[str], None] = print) -> list[dict]:
-    """Grade submissions (in parallel with ``jobs`` worker processes) and write the class reports.
+class _Class:
+    """The reports of a run as they come in: each written as soon as it arrives, the gradebook after it
+    (at most once a second, and at the end), so that a run stopped at any point loses only the
+    submissions that were being graded."""
 
-    Returns the reports, in the order of ``paths``.  ``out_dir/gradebook.csv``
-    has one row per submission.  The workers are started with the "spawn"
-    method (a fresh interpreter each, no state inherited): a script that
-    calls ``grade(..., jobs=2)`` must do so under ``if __name__ == "__main__":``.
-    Only this process writes the reports, each file atomically.  Raises
-    :class:`rlcourse.grading._sandbox.SandboxUnavailable` (before grading
-    anything) when ``options.sandbox`` is ``"bwrap"`` or ``"required"`` and
-    bwrap cannot start a sandbox.
+    def __init__(self, out_dir: Path, names: list[str], sources: Sources, bar: Any) -> None:
+        self.out_dir, self.names, self.sources, self.bar = out_dir, names, sources, bar
+        self.reports: dict[int, dict] = {}
+        self.digests: dict[int, dict] = {}
+        self.hashes: dict[int, str] = {}  # SHA-256 of the bytes sent to be graded
+        self.graded = 0  # graded in this run (not kept from an earlier one)
+        self.running = 0
+        self.written = 0.0
+
+    def keep(self, i: int, report: dict, digests: dict) -> None:
+        self.reports[i], self.digests[i] = report, digests
+
+    def add(self, i: int, graded: Graded) -> None:
+        from rlcourse.grading import report as reporting
+
+        report = graded.report
+        if graded.final:
+            report["inputs"] = {"submission_sha256": self.hashes[i],
+                                "source_sha256": self.sources.digest(report.get("assignment"))}
+        self.digests[i] = reporting.write_submission(self.out_dir / self.names[i], report, graded.stored)
+        self.reports[i] = report
+        self.graded += 1
+        self.bar.update(1)
+        self.show()
+        self.write()
+
+    def show(self) -> None:
+        failed = sum(r["status"] == "failed" for r in self.reports.values())
+        self.bar.set_postfix_str(f"done {len(self.reports)}, failed {failed}, running {self.running}")
+
+    def write(self, force: bool = False) -> str | None:
+        """The gradebook of the submissions done so far (a row each, in the order given)."""
+        from rlcourse.grading import report as reporting
+
+        if not force and time.monotonic() - self.written < 1.0:
+            return None
+        done = sorted(self.reports)
+        digest = reporting.write_gradebook(self.out_dir / "gradebook.csv", [self.reports[i] for i in done],
+                                           [self.digests[i] for i in done])
+        self.written = time.monotonic()
+        return digest
+
+
+def _earlier(out_dir: Path, name: str, data: bytes, sources: Sources, rows: dict[str, dict]) -> tuple | None:
+    """The report of an earlier run to keep (``--resume``), with its digests; None to grade again.
+
+    Kept when the report records the SHA-256 of the same submission file and
+    of the same source notebook, and its files are those the earlier
+    gradebook recorded (when it has a row for them).
     """
+    folder = out_dir / name
+    try:
+        report_bytes = (folder / "report.json").read_bytes()
+        results_bytes = (folder / "results.json").read_bytes()
+        report = json.loads(report_bytes)
+        inputs = report["inputs"]
+        same = (inputs["submission_sha256"] == hashlib.sha256(data).hexdigest()
+                and inputs["source_sha256"] == sources.digest(report.get("assignment")))
+    except (OSError, ValueError, KeyError, TypeError):
+        return None
+    digests = {"report": hashlib.sha256(report_bytes).hexdigest(), "results": hashlib.sha256(results_bytes).hexdigest()}
+    row = rows.get(name)
+    if not same or row is not None and (row.get("report_sha256"), row.get("results_sha256")) != \
+            (digests["report"], digests["results"]):
+        return None
+    return report, digests
+
+
+def _gradebook_rows(out_dir: Path) -> dict[str, dict]:
+    import csv
+
+    try:
+        with open(out_dir / "gradebook.csv", newline="", encoding="utf-8") as f:
+            return {row["submission"]: row for row in csv.DictReader(f)}
+    except (OSError, ValueError, KeyError):
+        return {}
+
+
+def grade(paths: Sequence[Path], source_dir: Path, out_dir: Path, *, jobs: int = 1, dask: str | None = None,
+          resume: bool = False, options: GradeOptions = GradeOptions(), progress: bool = True,
+          log: Callable[[str], None] = print, dask_timeout: float = 20.0) -> list[dict]:
+    """Grade submissions and write the class reports; returns the reports, in the order of ``paths``.
+
+    Parameters
+    ----------
+    jobs : int
+        Submissions graded at once on this machine (worker processes,
+        started with the "spawn" method: a script that calls
+        ``grade(..., jobs=2)`` must do so under ``if __name__ == "__main__":``).
+    dask : str, optional
+        Grade on a Dask distributed cluster instead (``rlcourse[cluster]``):
+        the address of its scheduler (``tcp://host:8786``), or ``local:N``
+        for a cluster of N worker processes on this machine.  See
+        :mod:`rlcourse.grading._cluster`.
+    resume : bool
+        Keep the report of each submission whose ``OUT/<name>/report.json``
+        records the SHA-256 of the same submission file and source notebook,
+        and grade only the others; the gradebook then holds them all.
+    dask_timeout : float
+        Seconds to wait for the scheduler and its first worker.
+
+    Each submission is graded by :func:`grade_task` (in a worker, with the
+    sources and the submission sent to it as data); only this process
+    writes, each file atomically: ``OUT/<name>/`` as soon as the submission
+    is graded, ``OUT/gradebook.csv`` after it (at most once a second, and
+    at the end).  Raises :class:`rlcourse.grading._sandbox.SandboxUnavailable`
+    (before grading anything) when ``options.sandbox`` is ``"bwrap"`` or
+    ``"required"`` and bwrap cannot start a sandbox (here, or on a worker).
+    """
+    import rlcourse
     from rlcourse.grading import report as reporting
     from rlcourse.grading.assign import need_grade_extra
 
@@ -882,42 +1087,68 @@ def grade(paths: Sequence[Path], source_dir: Path, out_dir: Path, *, jobs: int =
     for p in paths:
         if not p.is_file():
             raise FileNotFoundError(f"{p}: no such submission")
-    sandbox, warning = _sandbox.choose(options.sandbox)  # bwrap/required: refuse now when bwrap does not work
-    if warning:
-        log(warning)
-        options = dataclasses.replace(options, sandbox="none")
-    source_dir = str(Path(source_dir).resolve())
-    sources = _sources(source_dir)  # validate the sources before grading anything
-    if options.assignment is not None and options.assignment not in sources:
+    if dask is not None:
+        from rlcourse.grading import _cluster
+
+        if jobs != 1:
+            raise ValueError("--jobs and --dask: give one (with --dask local:N, N is the number of worker processes)")
+        _cluster.parse(dask)  # a clear error for a bad address, or without Dask installed
+    else:
+        sandbox, warning = _sandbox.choose(options.sandbox)  # bwrap/required: refuse now when bwrap does not work
+        if warning:
+            log(warning)
+            options = dataclasses.replace(options, sandbox="none")
+    sources = Sources.read(Path(source_dir))  # validate the sources before grading anything
+    if options.assignment is not None and options.assignment not in sources.parsed():
         raise ValueError(f"--assignment {options.assignment}: no such source notebook "
-                         f"(known: {', '.join(sorted(sources))})")
+                         f"(known: {', '.join(sorted(sources.parsed()))})")
     out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
     names = submission_names(paths)
-    everyone = tuple(str(p.resolve()) for p in paths)
-    tasks = [(str(p.resolve()), n, source_dir, str(out_dir.resolve()), options, everyone)
-             for p, n in zip(paths, names)]
-    reports: dict[int, dict] = {}
-    digests: dict[int, dict] = {}
+    rows = _gradebook_rows(out_dir) if resume else {}
+    earlier = {}
+    if resume:
+        for i, p in enumerate(paths):
+            found = _earlier(out_dir, names[i], p.read_bytes(), sources, rows)
+            if found is not None:
+                earlier[i] = found
+    todo = [i for i in range(len(paths)) if i not in earlier]
+    hide = (str(out_dir.resolve()), tuple(str(d) for d in _folders(paths)))
+    bar = _progress(len(paths), progress, initial=len(earlier))
+    book = _Class(out_dir, names, sources, bar)
 
-    def done(i: int, graded: Graded) -> None:
-        reports[i] = graded.report
-        digests[i] = reporting.write_submission(out_dir / names[i], graded.report, graded.stored)
-        bar.update(1)
+    def task(i: int) -> Task:
+        data = paths[i].read_bytes()
+        book.hashes[i] = hashlib.sha256(data).hexdigest()
+        return Task(names[i], paths[i].name, data, options, hide[0], hide[1], rlcourse.__version__)
 
-    bar = _progress(len(tasks), progress)
+    def start() -> None:  # once the cluster is there: nothing is written before
+        out_dir.mkdir(parents=True, exist_ok=True)
+        for i, (report, digests) in earlier.items():
+            book.keep(i, report, digests)
+        book.show()
+        book.write(force=True)
+
     try:
-        if jobs == 1:
-            for i, task in enumerate(tasks):
-                done(i, _grade_task(*task))
+        if not todo:
+            start()
+        elif dask is not None:
+            _cluster.grade_on(dask, todo, task, sources, book, options=options, log=log, timeout=dask_timeout,
+                              start=start)
         else:
-            _run_pool(tasks, jobs, done)
-    finally:
+            start()
+            _grade_here(todo, task, sources, jobs, book)
+    except BaseException:  # Ctrl-C, a lost cluster: the gradebook of what is done, then stop
         bar.close()
-    ordered = [reports[i] for i in range(len(tasks))]
-    digest = reporting.write_gradebook(out_dir / "gradebook.csv", ordered, [digests[i] for i in range(len(tasks))])
+        if book.reports and out_dir.is_dir():
+            book.write(force=True)
+        raise
+    bar.close()
+    ordered = [book.reports[i] for i in range(len(paths))]
+    digest = book.write(force=True)
     for r in ordered:
         log(reporting.summary_line(r))
+    if resume:
+        log(f"--resume: {len(earlier)} report(s) kept from an earlier run, {book.graded} submission(s) graded")
     log(f"gradebook.csv sha256 {digest} (keep it: `rlcourse grade --verify {out_dir} --digest {digest}` "
         "checks that nothing changed since)")
     return ordered
@@ -930,38 +1161,78 @@ def verify(out_dir: Path, digest: str | None = None) -> list[str]:
     return reporting.verify(Path(out_dir), digest)
 
 
-def _run_pool(tasks: list[tuple], jobs: int, done: Callable[[int, Graded], None]) -> None:
-    """Grade in a process pool.  A worker that dies breaks the pool and fails every unfinished
-    task of it: those are graded again, each in a pool of its own, so that only a submission
-    that kills its worker twice is reported as failed."""
+def _grade_here(todo: list[int], task: Callable[[int], Task], sources: Sources, jobs: int, book: _Class) -> None:
+    """Grade on this machine: in this process (``jobs=1``) or in a pool of ``jobs`` worker processes.
+
+    A worker that dies breaks the pool and fails every task it had: those
+    are graded again at the end, each in a pool of its own, so that only a
+    submission that kills its worker twice is reported as failed.
+    """
+    if jobs == 1:
+        book.running = 1
+        for i in todo:
+            book.add(i, grade_task(task(i), sources))
+        book.running = 0
+        return
+    queue, suspects = list(todo), []
+    while queue:
+        lost, queue = _pool(queue, jobs, task, sources, book)
+        suspects += lost
+    for i in suspects:
+        lost, _ = _pool([i], 1, task, sources, book)
+        if lost:
+            t = task(i)
+            book.add(i, _failed({"submission": t.name, "file": t.file, "sandbox": t.options.sandbox},
+                                "the grader's worker process died on this submission (twice)", final=False))
+
+
+def _pool(queue: list[int], jobs: int, task: Callable[[int], Task], sources: Sources,
+          book: _Class) -> tuple[list[int], list[int]]:
+    """Grade ``queue`` in one process pool (at most ``2 jobs`` tasks handed to it at a time).
+
+    Returns the submissions lost when the pool broke (a worker died) and
+    those not yet handed to it then.
+    """
     import multiprocessing
-    from concurrent.futures import ProcessPoolExecutor, as_completed
+    from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
     from concurrent.futures.process import BrokenProcessPool
 
-    context = multiprocessing.get_context("spawn")
-
-    def run(indices: list[int], workers: int) -> list[int]:
-        broken = []
-        with ProcessPoolExecutor(max_workers=workers, mp_context=context) as pool:
-            futures = {pool.submit(_grade_task, *tasks[i]): i for i in indices}
-            for future in as_completed(futures):
-                i = futures[future]
+    waiting = list(reversed(queue))
+    jobs = min(jobs, len(queue))
+    futures: dict[Any, int] = {}
+    lost: list[int] = []
+    broken = False
+    with ProcessPoolExecutor(max_workers=jobs, mp_context=multiprocessing.get_context("spawn")) as pool:
+        while futures or waiting and not broken:
+            while waiting and not broken and len(futures) < 2 * jobs:
+                i = waiting.pop()
+                try:
+                    futures[pool.submit(grade_task, task(i), sources)] = i
+                except BrokenProcessPool:
+                    waiting.append(i)
+                    broken = True
+            book.running = min(jobs, len(futures))
+            book.show()
+            if not futures:
+                break
+            finished, _ = wait(futures, return_when=FIRST_COMPLETED)
+            for future in finished:
+                i = futures.pop(future)
                 try:
                     graded = future.result()
                 except BrokenProcessPool:
-                    broken.append(i)
+                    lost.append(i)
+                    broken = True
                 else:
-                    done(i, graded)
-        return sorted(broken)
-
-    for i in run(list(range(len(tasks))), min(jobs, len(tasks))):
-        if run([i], 1):
-            path, name, _, _, options, _ = tasks[i]
-            done(i, _failed({"submission": name, "file": Path(path).name, "sandbox": options.sandbox},
-                            "the grader's worker process died on this submission"))
+                    book.running = min(jobs, len(futures))
+                    book.add(i, graded)
+    book.running = 0
+    if broken and not lost:
+        raise RuntimeError("the grader's worker processes could not start")
+    return sorted(lost), list(reversed(waiting))
 
 
-def _progress(total: int, enabled: bool) -> Any:
+def _progress(total: int, enabled: bool, initial: int = 0) -> Any:
     from tqdm.auto import tqdm
 
-    return tqdm(total=total, desc="grading", unit="submission", disable=not enabled)
+    return tqdm(total=total, initial=initial, desc="grading", unit="submission", disable=not enabled)
