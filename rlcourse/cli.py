@@ -1,4 +1,4 @@
-"""The ``rlcourse`` command: ``rlcourse assign`` and ``rlcourse grade``.
+"""The ``rlcourse`` command: ``rlcourse assign``, ``rlcourse grade`` and ``rlcourse gradescope``.
 
 ::
 
@@ -7,6 +7,7 @@
                    [--resume] [--sandbox auto|bwrap|none|required] [--assignment NAME]
                    [--timeout-cell S] [--timeout-total S] [--memory-limit MB]
     rlcourse grade --verify DIR [--digest SHA256]
+    rlcourse gradescope SOURCE.ipynb --out autograder.zip
 
 ``assign`` first grades the source notebooks in ``SOURCE_DIR`` (their
 solutions must score full marks on every public and hidden case, or it
@@ -21,7 +22,8 @@ changed after grading; ``--dask`` grades on a Dask cluster
 (:mod:`rlcourse.grading._cluster`), ``--resume`` keeps the reports of an
 earlier run whose submission and source are unchanged.  See :mod:`rlcourse.grading`.
 
-Both need the ``grade`` extra: ``pip install "rlcourse[grade]"``.
+``gradescope`` writes a Gradescope autograder bundle
+(:mod:`rlcourse.grading.gradescope`).  All three need the ``grade`` extra: ``pip install "rlcourse[grade]"``.
 """
 
 from __future__ import annotations
@@ -46,6 +48,19 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--timeout", type=int, default=600, metavar="S", help="per-cell timeout while executing (600)")
     p.add_argument("--sandbox", choices=("auto", "bwrap", "none", "required"), default="auto",
                    help="sandbox of the kernels that grade the solutions first (default: auto)")
+
+    z = sub.add_parser("gradescope", help="write a Gradescope autograder (zip) for a source notebook",
+                       description="Write the bundle Gradescope's autograder expects: setup.sh (installs this "
+                                   "rlcourse with its grade extra), run_autograder (grades the submitted notebook "
+                                   "and writes results.json) and the source notebook. Its solutions are graded "
+                                   "first and must score full marks.")
+    z.add_argument("source", type=Path, metavar="SOURCE.ipynb", help="the source notebook (with solutions)")
+    z.add_argument("--out", type=Path, required=True, metavar="ZIP", help="the bundle to write (autograder.zip)")
+    z.add_argument("--timeout-cell", type=float, default=60.0, metavar="S", help="seconds per cell (60)")
+    z.add_argument("--timeout-total", type=float, default=480.0, metavar="S",
+                   help="seconds per submission (480; keep it below the autograder timeout set on Gradescope)")
+    z.add_argument("--memory-limit", type=int, default=2048, metavar="MB",
+                   help="address-space limit of the kernel in MiB (2048)")
 
     g = sub.add_parser("grade", help="grade submitted notebooks",
                        description="Grade submitted notebooks in fresh kernels against the source notebooks' "
@@ -104,6 +119,12 @@ def main(argv: list[str] | None = None) -> int:
     from rlcourse.grading.markers import MarkerError
 
     try:
+        if args.command == "gradescope":
+            from rlcourse.grading.gradescope import build
+
+            build(args.source, args.out, timeout_cell=args.timeout_cell, timeout_total=args.timeout_total,
+                  memory_limit_mb=args.memory_limit)
+            return 0
         if args.command == "assign":
             from rlcourse.grading.assign import assign
 
@@ -117,7 +138,7 @@ def main(argv: list[str] | None = None) -> int:
                         options=options, progress=not args.no_progress)
         print(f"reports in {args.out}; gradebook: {args.out / 'gradebook.csv'}")
         return 1 if any(r["status"] == "failed" for r in reports) else 0
-    except (MarkerError, FileNotFoundError, ValueError, RuntimeError, SandboxUnavailable) as err:
+    except (MarkerError, OSError, ValueError, RuntimeError, SandboxUnavailable) as err:
         print(f"rlcourse {args.command}: {err}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
