@@ -7,8 +7,9 @@ beforehand, layered over the project's: a ``.pth`` file puts the project's insta
 all but rlcourse itself (its wheel, from the bundle, is what ``setup.sh`` installs, with ``pip`` and the
 ``grade`` extra; ``PIP_NO_INDEX`` makes pip find the dependencies installed already instead of downloading
 them).  What this does not run is the part of ``setup.sh`` that makes that environment on a fresh image.
-Then ``run_autograder`` grades a solved and a blank submission, as Gradescope runs it, each time with a
-fresh ``submission/`` and ``results/``.
+Then ``run_autograder`` grades a solved submission as Gradescope runs it (the script, in that environment:
+full marks), and a blank one, with a fresh ``submission/`` and ``results/``, through the function the script
+calls, in the test's process (0 points), to spare a second start of the grader.
 """
 
 from __future__ import annotations
@@ -138,7 +139,14 @@ def test_setup_installs_the_bundled_rlcourse_and_run_autograder_grades(bundle: P
     assert sum(t["max_score"] for t in solved["tests"]) == tiny.FULL
     assert all(t["score"] == t["max_score"] for t in solved["tests"])
     assert {t["visibility"] for t in solved["tests"]} == {"visible", "after_published"}
-    blank = run(tiny.student(), "my homework (1).ipynb")  # Gradescope keeps the student's file name
+    # the blank one through the same function in this process (run_autograder runs it through
+    # ``python -m rlcourse.grading.gradescope``): a second start of the installed grader would cost 5 s more
+    for folder in ("submission", "results"):
+        shutil.rmtree(root / folder)
+        (root / folder).mkdir()
+    nbformat.write(tiny.student(), root / "submission" / "my homework (1).ipynb")  # Gradescope keeps its name
+    blank = gradescope.run_autograder(root, log=lambda line: None)
+    assert blank == json.loads((root / "results" / "results.json").read_text())
     assert blank["score"] == 0.0 and len(blank["tests"]) == len(solved["tests"])
     assert "not attempted yet" in blank["tests"][0]["output"]
 
