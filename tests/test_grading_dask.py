@@ -1,14 +1,17 @@
 """rlcourse grade on a real Dask LocalCluster, and --resume: issue 18's acceptance.
 
 A class of 20 mixed submissions of a tiny homework (``grading_tiny.py``; about a second each on an idle
-machine), 18 of assignment ``tiny`` and 2 of ``tiny_b`` (the same questions under another name, so that
-changing one source notebook re-grades only its submissions), is graded once with ``--jobs 2`` (the
-reference) and once with ``--dask local:2``.  The other tests share one LocalCluster of two worker processes
-(module fixture) and grade on it by its address, as on a cluster started by hand: a client killed in the
-middle of a run, then ``--resume`` with a worker killed while it grades (half the class, to save time);
-a worker that dies more often than the scheduler allows; workers with another rlcourse (a patched
-``rlcourse.__version__`` in one worker process) or none (``sys.modules["rlcourse"] = None`` there, so that
-``import rlcourse`` fails as where it is not installed).
+machine, 4 s on a loaded one), 19 of assignment ``tiny`` and 1 of ``tiny_b`` (the same questions under
+another name, so that changing one source notebook re-grades only its submission), is graded once with
+``--jobs 2`` (the reference, shared by the tests) and once with ``--dask local:2``.  The other tests share one
+LocalCluster of two worker processes (module fixture) and grade on it by its address, as on a cluster
+started by hand: a client killed in the middle of a run (6 submissions, to save time), then ``--resume``
+with a worker killed while it grades; a worker that dies more often than the scheduler allows; workers with
+another rlcourse (a patched ``rlcourse.__version__`` in one worker process) or none
+(``sys.modules["rlcourse"] = None`` there, so that ``import rlcourse`` fails as where it is not installed).
+The local ``--resume`` cases (a changed submission, a changed source, a report edited after grading) share
+one run.  Test time is what these tests are written around: ``make test`` runs them beside the others
+(``-n 2 --dist loadscope``: this module on one worker, its fixtures shared by its tests).
 """
 
 from __future__ import annotations
@@ -38,7 +41,7 @@ distributed = pytest.importorskip("distributed")  # the cluster extra is install
 
 OPTIONS = GradeOptions(timeout_cell=30, timeout_total=120)
 SIZE = 20
-ASSIGNMENTS = ("tiny",) * 9 + ("tiny_b",)
+ASSIGNMENTS = ("tiny",) * 19 + ("tiny_b",)
 #: The gradebook's columns that hold digests of files with timings in them.
 DIGESTS = ("report_sha256", "results_sha256")
 
@@ -186,7 +189,7 @@ def test_a_submission_whose_workers_keep_dying_is_reported_failed_with_the_reaso
 
 def test_a_killed_run_then_resume_grades_only_the_missing_ones_even_when_a_worker_dies(school, cluster,
                                                                                      tmp_path: Path) -> None:
-    n = SIZE // 2
+    n = 6
     paths, reference = school["paths"][:n], school["reports"][:n]
     out = tmp_path / "out"
     cmd = [sys.executable, "-m", "rlcourse.cli", "grade", *map(str, paths), "--source", str(school["source"]),
@@ -195,14 +198,14 @@ def test_a_killed_run_then_resume_grades_only_the_missing_ones_even_when_a_worke
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, start_new_session=True)
     try:
         deadline = time.monotonic() + 300
-        while len(list(out.glob("*/report.json"))) < 3 and proc.poll() is None and time.monotonic() < deadline:
+        while len(list(out.glob("*/report.json"))) < 2 and proc.poll() is None and time.monotonic() < deadline:
             time.sleep(0.05)
     finally:
         os.killpg(proc.pid, signal.SIGKILL)  # the client and all it started, as when its machine goes down
         proc.wait()
     assert proc.returncode == -signal.SIGKILL, proc.stderr.read().decode()
     kept = report_files(out)
-    assert 3 <= len(kept) < n
+    assert 2 <= len(kept) < n
     for name, (_, data) in kept.items():  # complete reports only (written, then renamed)
         assert json.loads(data)["submission"] == name
     cluster.wait_for_workers(2, timeout=60)
@@ -233,8 +236,8 @@ def test_a_killed_run_then_resume_grades_only_the_missing_ones_even_when_a_worke
     cluster.wait_for_workers(2, timeout=60)
 
 
-def test_resume_grades_again_a_changed_submission_and_the_submissions_of_a_changed_source(school,
-                                                                                         tmp_path: Path) -> None:
+def test_resume_grades_again_a_changed_submission_a_changed_source_and_an_edited_report(school,
+                                                                                      tmp_path: Path) -> None:
     """On this machine (--resume is not only for clusters), from a copy of the reference run."""
     root = school["root"]
     subs, source, out = tmp_path / "subs", tmp_path / "source", tmp_path / "out"
@@ -249,33 +252,27 @@ def test_resume_grades_again_a_changed_submission_and_the_submissions_of_a_chang
     nb = nbformat.read(source / "tiny_b.ipynb", as_version=4)
     nb.cells.append(nbformat.v4.new_markdown_cell("Submit after *Restart and Run All*."))
     nbformat.write(nb, source / "tiny_b.ipynb")
+    # someone gives a blank submission 5 points in its report
+    edited = school["reports"][1]["submission"]
+    report = json.loads((out / edited / "report.json").read_text())
+    assert report["score"] == 0.0
+    report["score"] = 5.0
+    (out / edited / "report.json").write_text(json.dumps(report))
     before = report_files(out)
     lines: list[str] = []
     reports = grade(paths, source, out, jobs=2, resume=True, options=OPTIONS, progress=False, log=lines.append)
-    regraded = {changed.stem} | {p.stem for p in paths if p.stem.endswith("_tiny_b")}
+    regraded = {changed.stem, edited} | {p.stem for p in paths if p.stem.endswith("_tiny_b")}
     assert len(regraded) == 3
     assert f"--resume: {SIZE - 3} report(s) kept from an earlier run, 3 submission(s) graded" in lines
     after = report_files(out)
     assert {n for n in after if after[n] != before[n]} == regraded
     by_name = {r["submission"]: r for r in reports}
     assert by_name[changed.stem]["score"] == tiny.FULL
+    assert by_name[edited]["score"] == 0.0
     reference = {r["submission"]: r for r in school["reports"]}
     assert all(by_name[n]["score"] == reference[n]["score"] for n in by_name if n != changed.stem)
     assert len(gradebook(out)) == SIZE
-
-
-def test_resume_grades_again_a_report_changed_after_grading(school, tmp_path: Path) -> None:
-    out = tmp_path / "out"
-    shutil.copytree(school["out"], out)
-    name = school["reports"][1]["submission"]  # blank: 0 points
-    report = json.loads((out / name / "report.json").read_text())
-    report["score"] = 5.0
-    (out / name / "report.json").write_text(json.dumps(report))
-    lines: list[str] = []
-    reports = grade(school["paths"], school["source"], out, resume=True, options=OPTIONS, progress=False,
-                    log=lines.append)
-    assert f"--resume: {SIZE - 1} report(s) kept from an earlier run, 1 submission(s) graded" in lines
-    assert reports[1]["score"] == 0.0
+    assert main(["grade", "--verify", str(out)]) == 0
 
 
 def _free_port() -> int:
