@@ -1,4 +1,5 @@
-"""How long `rlcourse grade` takes: one submission, a class of 50 with --jobs 1 and 2, and what the sandbox adds.
+"""How long `rlcourse grade` takes: one submission, a class of 50 with --jobs 1 and 2 and on Dask, what the
+sandbox adds, and how a class scales with the number of workers.
 
 The class is made of real notebooks: half are the instructor's source
 notebook (which grades as full marks), half the unmodified student notebook
@@ -13,12 +14,23 @@ and ``--sandbox bwrap`` (one job, alternately, so that the load of the
 machine weighs on both alike), and the kernel start alone in each mode (the
 median of repeated starts); target: at most 0.5 s more per submission.
 
+Dask: the same class with ``--dask local:2`` (a LocalCluster of two worker processes, started and
+stopped by the run, which is included) against ``--jobs 2``; target: at most 15 % slower.  The scaling
+table is computed from the measured time of each submission on its worker (``timings.seconds`` of its
+report, from the ``--dask local:2`` run) and the measured cost of the cluster (its start, and the rest of
+the wall time per submission beyond the grading): the time of a class graded by P workers is the cluster's
+start plus the makespan of handing each next submission to the first free worker, as the scheduler does.
+It is checked against the measured runs at P = 2, and extended to a class of 5,000 (the 50 measured
+times, repeated).  The times of submissions graded two at a time on this machine's 2 cores are what one
+core of a cluster would take only if the cluster's cores are as fast and as busy.
+
 Run with ``python -m benchmarks.grading`` (or ``make bench BENCH=grading``).
 """
 
 from __future__ import annotations
 
 import dataclasses
+import heapq
 import shutil
 import statistics
 import tempfile
@@ -36,6 +48,11 @@ SANDBOX_SUBMISSIONS = 8
 KERNEL_STARTS = 8
 #: The sandbox may add at most this much per submission.
 TARGET_OVERHEAD = 0.5
+#: --dask local:2 may be at most this much slower than --jobs 2.
+TARGET_DASK = 0.15
+#: Workers in the scaling table, and the class it is extended to.
+WORKERS = (1, 2, 4, 8, 16, 32, 64, 128, 256)
+LARGE_CLASS = 5000
 
 
 def make_class(folder: Path, size: int, sources: list[Path] | None = None) -> list[Path]:
@@ -53,10 +70,62 @@ def make_class(folder: Path, size: int, sources: list[Path] | None = None) -> li
     return paths
 
 
-def timed(paths: list[Path], out: Path, jobs: int, options: GradeOptions = GradeOptions()) -> tuple[float, list[dict]]:
+def timed(paths: list[Path], out: Path, jobs: int, options: GradeOptions = GradeOptions(),
+          dask: str | None = None, log=lambda line: None) -> tuple[float, list[dict]]:
     start = time.perf_counter()
-    reports = grade(paths, SOURCE, out, jobs=jobs, options=options, progress=False, log=lambda line: None)
+    reports = grade(paths, SOURCE, out, jobs=jobs, dask=dask, options=options, progress=False, log=log)
     return time.perf_counter() - start, reports
+
+
+def makespan(seconds: list[float], workers: int) -> float:
+    """When the last of the submissions (taken in order, each by the first free worker) is done.
+
+    Examples
+    --------
+    >>> makespan([3.0, 1.0, 1.0, 1.0], 2)
+    3.0
+    >>> makespan([1.0] * 5, 2)
+    3.0
+    """
+    free = [0.0] * min(workers, len(seconds))
+    for s in seconds:
+        heapq.heappush(free, heapq.heappop(free) + s)
+    return max(free)
+
+
+def cluster_start() -> float:
+    """Seconds to start a LocalCluster of two worker processes and see them ready (the median of 3)."""
+    import logging
+
+    from distributed import Client, LocalCluster
+
+    times = []
+    for _ in range(3):
+        start = time.perf_counter()
+        with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1", dashboard_address=None,
+                          silence_logs=logging.ERROR) as cluster, Client(cluster) as client:
+            client.wait_for_workers(2)
+            times.append(time.perf_counter() - start)
+    return statistics.median(times)
+
+
+def scaling(reports: list[dict], wall: float, start: float, measured: dict[int, float]) -> list[str]:
+    """The scaling table's lines (see the module docstring)."""
+    seconds = [r["timings"]["seconds"] for r in reports]
+    n = len(seconds)
+    dispatch = max(0.0, ((wall - start) * 2 - sum(seconds)) / n)  # what a submission costs beyond its grading
+    each = [s + dispatch for s in seconds]
+    large = [each[i % n] for i in range(LARGE_CLASS)]
+    lines = [f"scaling (measured per submission: median {statistics.median(seconds):.2f} s, mean "
+             f"{statistics.fmean(seconds):.2f} s, max {max(seconds):.2f} s; cluster start {start:.1f} s; "
+             f"{dispatch:.2f} s per submission besides its grading)",
+             f"{'workers':>8} {f'{n} submissions':>18} {'measured':>10} {f'{LARGE_CLASS:,} submissions':>20}"]
+    for p in WORKERS:
+        model = start + makespan(each, p)
+        big = start + makespan(large, p)
+        seen = f"{measured[p]:.1f}s" if p in measured else ""
+        lines.append(f"{p:>8} {model:>17.1f}s {seen:>10} {big / 60:>16.1f} min")
+    return lines
 
 
 def kernel_start(mode: str, folder: Path) -> float:
@@ -122,6 +191,18 @@ def main() -> None:
         one, _ = timed(paths[:1], work / "one", jobs=1)
         serial, reports_1 = timed(paths, work / "jobs1", jobs=1)
         parallel, reports_2 = timed(paths, work / "jobs2", jobs=2)
+        dask_rows, dask_reports, dask_wall, start = [], None, 0.0, 0.0
+        try:
+            import distributed  # noqa: F401
+        except ImportError:
+            print('(no Dask rows: Dask distributed is not installed: pip install "rlcourse[cluster]")')
+        else:
+            dask_wall, dask_reports = timed(paths, work / "dask2", jobs=1, dask="local:2")
+            start = cluster_start()
+            extra = dask_wall / parallel - 1
+            verdict = "ok" if extra <= TARGET_DASK else f"OVER {TARGET_DASK:.0%}"
+            dask_rows = [(f"{CLASS_SIZE} submissions, --dask local:2", dask_wall, dask_wall / CLASS_SIZE,
+                          f"{extra:+.0%} {verdict}")]
         sandbox_rows = sandbox_cost(work)
     scores_1 = [r["score"] for r in reports_1]
     scores_2 = [r["score"] for r in reports_2]
@@ -134,13 +215,20 @@ def main() -> None:
     ]
     print(f"sandbox of the class: {reports_1[0]['sandbox']}")
     print(f"{'run':<44} {'wall time':>10} {'per submission':>15} {'speed-up / cost':>16}")
-    for name, total, each, note in rows + sandbox_rows:
+    for name, total, each, note in rows + dask_rows + sandbox_rows:
         print(f"{name:<44} {total:>9.1f}s {each:>14.2f}s {note:>16}")
+    if dask_reports is not None:
+        print()
+        for line in scaling(dask_reports, dask_wall, start, {1: serial, 2: dask_wall}):
+            print(line)
+        print(f"(measured: --jobs 1 at 1 worker, --dask local:2 at 2; --jobs 2 took {parallel:.1f} s)")
+        differ += [(a["submission"], a["score"], b["score"], (a["errors"] + b["errors"])[:1])
+                   for a, b in zip(reports_2, dask_reports) if a["score"] != b["score"]]
     if differ:  # a machine too loaded for the time limits: say which, and why
         for name, one_job, two_jobs, why in differ:
-            print(f"DIFFERENT SCORES: {name}: {one_job:g} with --jobs 1, {two_jobs:g} with --jobs 2 {why}")
-        raise SystemExit("grading with --jobs 2 gave different scores from --jobs 1")
-    print(f"scores: {sorted(set(scores_1))} (same with --jobs 1 and 2)")
+            print(f"DIFFERENT SCORES: {name}: {one_job:g} and {two_jobs:g} {why}")
+        raise SystemExit("grading with --jobs 2 (or --dask local:2) gave different scores from --jobs 1 (--jobs 2)")
+    print(f"scores: {sorted(set(scores_1))} (same with --jobs 1, --jobs 2 and --dask local:2)")
 
 
 if __name__ == "__main__":
