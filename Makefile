@@ -1,9 +1,9 @@
 # rlcourse: two commands do everything on a fresh machine with Python >= 3.11 and make.
 #
 #   make book    build the HTML book from the notebooks' stored outputs into _build/html
-#   make test    package tests + doctests, nbval on every notebook (the one execution
-#                of each), a strict book build of the stored outputs, and a
-#                headless-browser check of offline rendering
+#   make test    lint (ruff), package tests + doctests, nbval on every notebook (the
+#                one execution of each), a strict book build of the stored outputs,
+#                and a headless-browser check of offline rendering
 #
 # Both create the virtual environment .venv on first use and reuse it after
 # (`make book` installs only what the book needs; `make test` adds the rest).
@@ -33,12 +33,13 @@ export OPENBLAS_NUM_THREADS := 1
 export OMP_NUM_THREADS := 1
 export MKL_NUM_THREADS := 1
 
-.PHONY: help book book-execute test unit nbval portable portable-blas book-strict browser execute assign bench clean distclean
+.PHONY: help book book-execute test lint unit nbval portable portable-blas book-strict browser execute assign bench clean distclean
 
 help:
 	@echo "make book   - build the HTML book from the stored outputs into $(BUILD)/html (first run sets up $(VENV))"
 	@echo "make book-execute - build the book executing every notebook on this machine"
 	@echo "make test   - everything that must pass (CI runs this)"
+	@echo "make lint   - ruff: lint and formatting check (ruff format fixes the formatting)"
 	@echo "make unit   - package tests and doctests only (on $(JOBS) cores)"
 	@echo "make nbval  - re-execute every notebook (book/, exercises/) and compare with its stored outputs"
 	@echo "make portable - nbval again with numpy's SIMD paths off: do the outputs survive another CPU?"
@@ -56,8 +57,9 @@ $(BOOK_STAMP): pyproject.toml tools/constraints.txt | $(BIN)/python
 	$(PIP) -e ".[book]"
 	@touch $@
 
+# `fast`: numba, so that the tests also cover the compiled sweeps of large MDPs.
 $(STAMP): pyproject.toml tools/constraints.txt | $(BIN)/python
-	$(PIP) -e ".[book,test,grade]"
+	$(PIP) -e ".[book,test,grade,fast]"
 	@touch $(BOOK_STAMP) $@
 
 book: $(BOOK_STAMP)
@@ -71,12 +73,17 @@ book-execute: $(BOOK_STAMP)
 	@echo
 	@echo "The book, computed here: $(abspath $(BUILD)/html/index.html)"
 
-test: unit nbval book-strict browser
+test: lint unit nbval book-strict browser
 ifeq ($(CHROMIUM),)
 	@echo "make test: all checks passed, but the browser check was SKIPPED: Chromium is not installed ($(INSTALL_CHROMIUM), then make browser)"
 else
 	@echo "make test: all checks passed"
 endif
+
+# Configured in pyproject.toml ([tool.ruff]); `ruff format` and `ruff check --fix` repair most of it.
+lint: $(STAMP)
+	$(BIN)/ruff check .
+	$(BIN)/ruff format --check .
 
 unit: $(STAMP)
 	$(BIN)/pytest -q -m "not browser" --doctest-modules -n $(JOBS) rlcourse tests
