@@ -102,8 +102,10 @@ def measure(name: str, args: tuple, kwargs: dict, n_episodes: int) -> list[tuple
 def main() -> None:
     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
     print(f"Q-learning, alpha={ALPHA}, gamma={GAMMA}, epsilon={EPSILON}; best of 3; load average {load:.2f}")
-    header = f"{'environment':<16} {'method':<22} {'runs':>5} {'episodes':>9} {'steps':>10} {'time (s)':>9} " \
-             f"{'steps/s':>12} {'vs baseline':>12}"
+    header = (
+        f"{'environment':<16} {'method':<22} {'runs':>5} {'episodes':>9} {'steps':>10} {'time (s)':>9} "
+        f"{'steps/s':>12} {'vs baseline':>12}"
+    )
     print(header)
     print("-" * len(header))
     for name, (args, kwargs, n_episodes) in ENVS.items():
@@ -111,8 +113,10 @@ def main() -> None:
         baseline = rows[0][3] / rows[0][4]
         for env_name, method, runs, steps, seconds in rows:
             rate = steps / seconds
-            print(f"{env_name:<16} {method:<22} {runs:>5} {runs * n_episodes:>9} {steps:>10,} {seconds:>9.3f} "
-                  f"{rate:>12,.0f} {rate / baseline:>11.1f}x")
+            print(
+                f"{env_name:<16} {method:<22} {runs:>5} {runs * n_episodes:>9} {steps:>10,} {seconds:>9.3f} "
+                f"{rate:>12,.0f} {rate / baseline:>11.1f}x"
+            )
 
 
 if __name__ == "__main__":

@@ -175,7 +175,11 @@ def child_step_rate(batch: int, threads: str | None) -> float:
         env["OPENBLAS_NUM_THREADS"] = threads
     out = subprocess.run(
         [sys.executable, "-c", f"from benchmarks.nn_dqn import step_rate; print(step_rate({batch}))"],
-        env=env, cwd=Path(__file__).resolve().parents[1], capture_output=True, text=True, check=True,
+        env=env,
+        cwd=Path(__file__).resolve().parents[1],
+        capture_output=True,
+        text=True,
+        check=True,
     )
     return float(out.stdout.strip().splitlines()[-1])
 
@@ -242,7 +246,10 @@ def main() -> None:
     for batch in (BATCH, 1000):
         one = child_step_rate(batch, "1")
         default = child_step_rate(batch, None)
-        rows += [(f"batch {batch}, 1 BLAS thread (baseline)", one, "/s"), (f"batch {batch}, default BLAS threads", default, "/s")]
+        rows += [
+            (f"batch {batch}, 1 BLAS thread (baseline)", one, "/s"),
+            (f"batch {batch}, default BLAS threads", default, "/s"),
+        ]
     print(f"\nMLP steps per second by OpenBLAS threads (default here: {os.cpu_count()} cores); ratios vs 1 thread")
     width = max(len(r[0]) for r in rows)
     for i, (name, rate, unit) in enumerate(rows):
@@ -254,7 +261,11 @@ def main() -> None:
             ("env alone, random policy (baseline)", alone, "/s"),
             ("DQN, 1 update per step", dqn_rate(env_id, steps), "/s"),
             ("DQN, 1 update per 4 steps", dqn_rate(env_id, steps, train_every=4), "/s"),
-            ("naive (no replay, no target), 1 update/step", dqn_rate(env_id, steps, replay=False, target_update=None), "/s"),
+            (
+                "naive (no replay, no target), 1 update/step",
+                dqn_rate(env_id, steps, replay=False, target_update=None),
+                "/s",
+            ),
         ]
         table(f"DQN environment steps per second on {env_id} (network 64-64, batch 32)", rows, alone)
 

@@ -65,8 +65,10 @@ def megabytes(size: float) -> str:
 
 def main() -> None:
     print(f"discretised pendulum, {len(CONTROLS)} controls, gamma = {GAMMA}; value_iteration with its default tol")
-    header = (f"  {'grid':>9}  {'S':>6}  {'P form':<7}  {'P size':>9}  {'build [s]':>9}  {'VI [s]':>8}  "
-              f"{'sweeps':>6}  {'total [s]':>9}  {'vs dense':>8}  {'max |v_sparse - v_dense|':>24}")
+    header = (
+        f"  {'grid':>9}  {'S':>6}  {'P form':<7}  {'P size':>9}  {'build [s]':>9}  {'VI [s]':>8}  "
+        f"{'sweeps':>6}  {'total [s]':>9}  {'vs dense':>8}  {'max |v_sparse - v_dense|':>24}"
+    )
     print(header)
     for n in SIZES:
         S = n * n
@@ -77,15 +79,20 @@ def main() -> None:
         else:
             d_build, d_solve, d_sweeps, v_dense, d_size = build_and_solve(n, sparse=False)
             dense_total = d_build + d_solve
-            print(f"  {grid:>9}  {S:>6}  {'dense':<7}  {megabytes(d_size):>9}  {d_build:>9.3f}  {d_solve:>8.3f}  "
-                  f"{d_sweeps:>6}  {dense_total:>9.3f}  {'1x':>8}  {'(baseline)':>24}")
+            print(
+                f"  {grid:>9}  {S:>6}  {'dense':<7}  {megabytes(d_size):>9}  {d_build:>9.3f}  {d_solve:>8.3f}  "
+                f"{d_sweeps:>6}  {dense_total:>9.3f}  {'1x':>8}  {'(baseline)':>24}"
+            )
         if dense_bytes(n) > DENSE_LIMIT_BYTES:
             speedup, diff = "", ""
         else:
             speedup = f"{dense_total / (build + solve):.0f}x"
             diff = f"{np.max(np.abs(v_sparse - v_dense)):.1e}"
-        print(f"  {'':>9}  {S:>6}  {'sparse':<7}  {megabytes(size):>9}  {build:>9.3f}  {solve:>8.3f}  "
-              f"{sweeps:>6}  {build + solve:>9.3f}  {speedup:>8}  {diff:>24}", flush=True)
+        print(
+            f"  {'':>9}  {S:>6}  {'sparse':<7}  {megabytes(size):>9}  {build:>9.3f}  {solve:>8.3f}  "
+            f"{sweeps:>6}  {build + solve:>9.3f}  {speedup:>8}  {diff:>24}",
+            flush=True,
+        )
 
 
 if __name__ == "__main__":

@@ -337,7 +337,7 @@ def run_trials(rows, problem, method, args, tmp, results, values) -> None:
     """``args.trials`` rounds over the rows, interleaved, so that a change of the machine's load
     hits every package alike; the best time is kept.  A row that timed out, was skipped or
     failed is not tried again."""
-    for trial in range(args.trials):
+    for _ in range(args.trials):
         for label, package, n_rounds in rows:
             old = results.get(label)
             if old is not None and "best" not in old:
@@ -354,7 +354,14 @@ def run_trials(rows, problem, method, args, tmp, results, values) -> None:
 
 def measure(problem, package, method, rounds, args, tmp, values, label) -> dict:
     out = str(Path(tmp) / f"{label}.npy")
-    spec = {"problem": problem, "package": package, "method": method, "repeat": args.repeat, "out": out, "rounds": rounds}
+    spec = {
+        "problem": problem,
+        "package": package,
+        "method": method,
+        "repeat": args.repeat,
+        "out": out,
+        "rounds": rounds,
+    }
     result = run_worker(spec, args.budget)
     if "best" in result:
         values[label] = np.load(out)
@@ -461,20 +468,33 @@ def main(argv: list[str] | None = None) -> None:
     import scipy
 
     print(f"load average before: {' '.join(f'{x:.2f}' for x in os.getloadavg())}")
-    print(f"numpy {numpy.__version__}, scipy {scipy.__version__}; peers: "
-          + ", ".join(f"{p} {v}" if v else f"{p} NOT INSTALLED (skipped; pip install .[bench])" for p, v in versions.items()))
+    print(
+        f"numpy {numpy.__version__}, scipy {scipy.__version__}; peers: "
+        + ", ".join(
+            f"{p} {v}" if v else f"{p} NOT INSTALLED (skipped; pip install .[bench])" for p, v in versions.items()
+        )
+    )
     bandwidths = [copy_bandwidth()]
-    print(f"memory bandwidth (np.copyto of 512 MiB, read + write, best of 5): {bandwidths[0] / 1e9:.1f} GB/s; "
-          f"measured again before each problem, the bounds use the best so far")
+    print(
+        f"memory bandwidth (np.copyto of 512 MiB, read + write, best of 5): {bandwidths[0] / 1e9:.1f} GB/s; "
+        f"measured again before each problem, the bounds use the best so far"
+    )
     print(f"for context, one core reading (np.dot of two 256 MiB arrays): {read_bandwidth() / 1e9:.1f} GB/s")
     compiled = compiled_sweep()
-    print(f"rlcourse's sweep of large sparse MDPs: {compiled or 'blocked scipy products (numba missing or RLCOURSE_NUMBA=0)'}"
-          + ("; rows rlcourse-scipy: the blocked scipy sweep it has without numba" if compiled else ""))
-    print(f"gamma = {GAMMA}, tol = {TOL:g} (sup-norm error of VI's values), single-threaded, best of "
-          f"{args.trials} interleaved processes x up to {args.repeat} runs, budget {args.budget:.0f} s per process\n")
+    print(
+        "rlcourse's sweep of large sparse MDPs: "
+        f"{compiled or 'blocked scipy products (numba missing or RLCOURSE_NUMBA=0)'}"
+        + ("; rows rlcourse-scipy: the blocked scipy sweep it has without numba" if compiled else "")
+    )
+    print(
+        f"gamma = {GAMMA}, tol = {TOL:g} (sup-norm error of VI's values), single-threaded, best of "
+        f"{args.trials} interleaved processes x up to {args.repeat} runs, budget {args.budget:.0f} s per process\n"
+    )
 
-    header = (f"{'problem':<16} {'meth':<4} {'package':<17} {'time':>10} {'iters':>6} {'max|v-v_ref|':>12} "
-              f"{'peak RSS':>9} {'bound':>9} {'x bound':>7} {'rl/peer':>7}")
+    header = (
+        f"{'problem':<16} {'meth':<4} {'package':<17} {'time':>10} {'iters':>6} {'max|v-v_ref|':>12} "
+        f"{'peak RSS':>9} {'bound':>9} {'x bound':>7} {'rl/peer':>7}"
+    )
     print(header)
     print("-" * len(header))
     with tempfile.TemporaryDirectory() as tmp:
@@ -486,8 +506,11 @@ def main(argv: list[str] | None = None) -> None:
                 packages.insert(1, "rlcourse-scipy")
             bandwidths.append(copy_bandwidth())
             bandwidth = max(bandwidths)
-            print(f"{problem}: memory bandwidth now {bandwidths[-1] / 1e9:.1f} GB/s, bounds at {bandwidth / 1e9:.1f} GB/s",
-                  flush=True)
+            print(
+                f"{problem}: memory bandwidth now {bandwidths[-1] / 1e9:.1f} GB/s, "
+                f"bounds at {bandwidth / 1e9:.1f} GB/s",
+                flush=True,
+            )
             for method in METHODS:
                 # At 10^6 states a full policy iteration takes every package far past the budget
                 # (hundreds of rounds): there, all of them run the same first few rounds.
@@ -534,18 +557,24 @@ def main(argv: list[str] | None = None) -> None:
                     if n_rounds and not note:
                         note = f"stopped after {n_rounds} rounds"
                     shown = method if not n_rounds else f"{method}*"
-                    line = (f"{problem:<16} {shown:<4} {label:<17} {fmt_time(r):>10} {iters:>6} {err:>12} {rss:>9} "
-                            f"{bound:>9} {ratio_bound:>7} {rl_peer:>7}")
+                    line = (
+                        f"{problem:<16} {shown:<4} {label:<17} {fmt_time(r):>10} {iters:>6} {err:>12} {rss:>9} "
+                        f"{bound:>9} {ratio_bound:>7} {rl_peer:>7}"
+                    )
                     print(line + (f"  ({note})" if note else ""), flush=True)
                 if ours.get("best") is None:
                     print(f"  rlcourse did not finish: {ours}", flush=True)
             print(flush=True)
-    print(f"load average after: {' '.join(f'{x:.2f}' for x in os.getloadavg())}; memory bandwidth measured "
-          f"{len(bandwidths)} times: {min(bandwidths) / 1e9:.1f} to {max(bandwidths) / 1e9:.1f} GB/s")
-    print("rl/peer: rlcourse's time over the fastest peer's (< when the peers only give a lower bound);"
-          " x bound: rlcourse's time over the bandwidth bound; v_ref: rlcourse's (sparse) values;"
-          f" pi*: the first {LARGE_PI_ROUNDS} rounds only; quantecon[Nr]: QuantEcon's PI stopped after"
-          f" rlcourse's number of rounds (it does not stop by itself); mpi: k = {MPI_K}, iters = improvements.")
+    print(
+        f"load average after: {' '.join(f'{x:.2f}' for x in os.getloadavg())}; memory bandwidth measured "
+        f"{len(bandwidths)} times: {min(bandwidths) / 1e9:.1f} to {max(bandwidths) / 1e9:.1f} GB/s"
+    )
+    print(
+        "rl/peer: rlcourse's time over the fastest peer's (< when the peers only give a lower bound);"
+        " x bound: rlcourse's time over the bandwidth bound; v_ref: rlcourse's (sparse) values;"
+        f" pi*: the first {LARGE_PI_ROUNDS} rounds only; quantecon[Nr]: QuantEcon's PI stopped after"
+        f" rlcourse's number of rounds (it does not stop by itself); mpi: k = {MPI_K}, iters = improvements."
+    )
 
 
 if __name__ == "__main__":

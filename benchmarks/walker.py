@@ -56,7 +56,12 @@ def main() -> None:
     rows = [
         ("tables (2 variants, once)", f"{t_tables:.2f} s", "", ""),
         (f"single env, {2 * base_episodes} episodes", f"{t_single:.2f} s", f"{single_rate:,.0f}", "1.0x"),
-        (f"study, {lanes} lanes x 600 x 500", f"{t_study:.1f} s", f"{study_rate:,.0f}", f"{study_rate / single_rate:,.0f}x"),
+        (
+            f"study, {lanes} lanes x 600 x 500",
+            f"{t_study:.1f} s",
+            f"{study_rate:,.0f}",
+            f"{study_rate / single_rate:,.0f}x",
+        ),
         ("study by the single-env loop (est.)", f"{study_steps / single_rate / 3600:.1f} h", "", ""),
     ]
     print(f"{'what':38s} {'time':>9s} {'steps/s':>12s} {'speed-up':>9s}")

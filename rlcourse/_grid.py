@@ -180,9 +180,7 @@ def grid_moves(free: np.ndarray) -> np.ndarray:
     return moves
 
 
-def noisy_transitions(
-    moves: np.ndarray, terminal: np.ndarray, noise: float
-) -> tuple[np.ndarray, np.ndarray]:
+def noisy_transitions(moves: np.ndarray, terminal: np.ndarray, noise: float) -> tuple[np.ndarray, np.ndarray]:
     """The three outcomes of every (state, action): intended move and the two perpendicular slips.
 
     Outcome 0 is the intended direction ``a`` (probability ``1 - noise``),

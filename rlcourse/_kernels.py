@@ -30,7 +30,10 @@ _sweep: Any = "not loaded"
 
 
 def bellman_sweep():
-    """The compiled ``sweep(indptr, indices, data, b, v, out, n_actions, policy) -> change`` (see :mod:`rlcourse._numba_sweeps`), or None."""
+    """The compiled ``sweep(indptr, indices, data, b, v, out, n_actions, policy) -> change``, or None.
+
+    See :mod:`rlcourse._numba_sweeps`.
+    """
     global _sweep
     if isinstance(_sweep, str):
         _sweep = None
@@ -47,4 +50,3 @@ def bellman_sweep():
 def unsigned(index: np.ndarray) -> np.ndarray:
     """A CSR index array viewed as unsigned integers of the same size (no copy), so that no index is wrapped."""
     return index.view(np.uint32 if index.itemsize == 4 else np.uint64)
-

@@ -73,7 +73,9 @@ def prefetch(typingctx, array, index):
 
 
 @numba.njit(cache=True, nogil=True, boundscheck=False)
-def sweep(indptr, indices, data, b, v, out, n_actions, policy):  # pragma: no cover - compiled; tested through rlcourse.dp
+def sweep(
+    indptr, indices, data, b, v, out, n_actions, policy
+):  # pragma: no cover - compiled; tested through rlcourse.dp
     change = 0.0
     nan = False
     k = np.uint64(indptr[0])

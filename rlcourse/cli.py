@@ -27,30 +27,44 @@ __all__ = ["main"]
 
 
 def _parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="rlcourse", description="Course companion tools: homework generation and grading.")
+    parser = argparse.ArgumentParser(
+        prog="rlcourse", description="Course companion tools: homework generation and grading."
+    )
     sub = parser.add_subparsers(dest="command", required=True)
 
-    p = sub.add_parser("assign", help="generate the student notebooks from the source notebooks",
-                       description="Generate student notebooks (solutions stubbed, hidden tests removed, executed) "
-                                   "from the source notebooks in SOURCE_DIR. Never overwrites a notebook that has "
-                                   "been edited since it was generated: writes <name>.new.ipynb beside it instead.")
+    p = sub.add_parser(
+        "assign",
+        help="generate the student notebooks from the source notebooks",
+        description="Generate student notebooks (solutions stubbed, hidden tests removed, executed) "
+        "from the source notebooks in SOURCE_DIR. Never overwrites a notebook that has "
+        "been edited since it was generated: writes <name>.new.ipynb beside it instead.",
+    )
     p.add_argument("source_dir", type=Path, metavar="SOURCE_DIR", help="folder of source notebooks (with solutions)")
     p.add_argument("--out", type=Path, required=True, metavar="DIR", help="folder for the student notebooks")
     p.add_argument("--timeout", type=int, default=600, metavar="S", help="per-cell timeout while executing (600)")
 
-    g = sub.add_parser("grade", help="grade submitted notebooks",
-                       description="Grade submitted notebooks in fresh kernels against the source notebooks' "
-                                   "public and hidden tests. Writes DIR/<submission>/report.json, results.json "
-                                   "(Gradescope), graded.ipynb and DIR/gradebook.csv. Submissions are never modified.")
+    g = sub.add_parser(
+        "grade",
+        help="grade submitted notebooks",
+        description="Grade submitted notebooks in fresh kernels against the source notebooks' "
+        "public and hidden tests. Writes DIR/<submission>/report.json, results.json "
+        "(Gradescope), graded.ipynb and DIR/gradebook.csv. Submissions are never modified.",
+    )
     g.add_argument("submissions", type=Path, nargs="+", metavar="SUBMISSION", help="submitted notebooks (.ipynb)")
-    g.add_argument("--source", type=Path, required=True, metavar="SOURCE_DIR",
-                   help="folder of the source notebooks (hidden tests are read from there)")
+    g.add_argument(
+        "--source",
+        type=Path,
+        required=True,
+        metavar="SOURCE_DIR",
+        help="folder of the source notebooks (hidden tests are read from there)",
+    )
     g.add_argument("--out", type=Path, required=True, metavar="DIR", help="folder for the reports")
     g.add_argument("--jobs", type=int, default=1, metavar="N", help="submissions graded in parallel (1)")
     g.add_argument("--timeout-cell", type=float, default=60.0, metavar="S", help="seconds per cell (60)")
     g.add_argument("--timeout-total", type=float, default=600.0, metavar="S", help="seconds per submission (600)")
-    g.add_argument("--memory-limit", type=int, default=2048, metavar="MB",
-                   help="address-space limit of each kernel in MiB (2048)")
+    g.add_argument(
+        "--memory-limit", type=int, default=2048, metavar="MB", help="address-space limit of each kernel in MiB (2048)"
+    )
     g.add_argument("--no-progress", action="store_true", help="no progress bar")
     return parser
 
@@ -62,8 +76,11 @@ def main(argv: list[str] | None = None) -> int:
         import nbclient  # noqa: F401
         import nbformat  # noqa: F401
     except ImportError as err:
-        print(f"rlcourse {args.command} needs nbformat, nbclient and ipykernel ({err.name} is missing): "
-              'pip install "rlcourse[grade]"', file=sys.stderr)
+        print(
+            f"rlcourse {args.command} needs nbformat, nbclient and ipykernel ({err.name} is missing): "
+            'pip install "rlcourse[grade]"',
+            file=sys.stderr,
+        )
         return 2
     from rlcourse.grading.markers import MarkerError
 
@@ -75,10 +92,12 @@ def main(argv: list[str] | None = None) -> int:
             return 1 if any(r.status == "kept-edited" for r in results) else 0
         from rlcourse.grading.grade import GradeOptions, grade
 
-        options = GradeOptions(timeout_cell=args.timeout_cell, timeout_total=args.timeout_total,
-                               memory_limit_mb=args.memory_limit)
-        reports = grade(args.submissions, args.source, args.out, jobs=args.jobs, options=options,
-                        progress=not args.no_progress)
+        options = GradeOptions(
+            timeout_cell=args.timeout_cell, timeout_total=args.timeout_total, memory_limit_mb=args.memory_limit
+        )
+        reports = grade(
+            args.submissions, args.source, args.out, jobs=args.jobs, options=options, progress=not args.no_progress
+        )
         print(f"reports in {args.out}; gradebook: {args.out / 'gradebook.csv'}")
         return 1 if any(r["status"] == "failed" for r in reports) else 0
     except (MarkerError, FileNotFoundError, ValueError, RuntimeError) as err:

@@ -523,13 +523,31 @@ def run_seeds(
 
     if vectorised:
         q, visits, returns, lengths, q_snapshots = _learn_vectorised(
-            learner is sarsa, table, len(seeds), n_episodes, alpha_s, gamma, epsilon_s, q0, snapshots,
-            np.random.default_rng(list(seeds)), progress,
+            learner is sarsa,
+            table,
+            len(seeds),
+            n_episodes,
+            alpha_s,
+            gamma,
+            epsilon_s,
+            q0,
+            snapshots,
+            np.random.default_rng(list(seeds)),
+            progress,
         )
     else:
         runs = [
-            learner(env, n_episodes, alpha=alpha_s, gamma=gamma, epsilon=epsilon_s, seed=s, q0=q0,
-                    snapshots=snapshots, progress=False)
+            learner(
+                env,
+                n_episodes,
+                alpha=alpha_s,
+                gamma=gamma,
+                epsilon=epsilon_s,
+                seed=s,
+                q0=q0,
+                snapshots=snapshots,
+                progress=False,
+            )
             for s in tqdm(seeds, disable=not progress, desc=learner.__name__)
         ]
         q = np.stack([r.q for r in runs])
@@ -540,9 +558,7 @@ def run_seeds(
 
     N = len(seeds)
     std = returns.std(axis=0, ddof=1) if N > 1 else np.zeros(n_episodes)
-    quantiles = (
-        np.quantile(returns, QUANTILE_LEVELS, axis=0) if n_episodes else np.zeros((len(QUANTILE_LEVELS), 0))
-    )
+    quantiles = np.quantile(returns, QUANTILE_LEVELS, axis=0) if n_episodes else np.zeros((len(QUANTILE_LEVELS), 0))
     return frozen_result(
         SeedRuns,
         seeds=seeds,
@@ -683,9 +699,11 @@ def _learn_vectorised(
 
     def choose(rows: np.ndarray, episodes: np.ndarray, counted: np.ndarray | None = None) -> np.ndarray:
         """Epsilon-greedy actions in the states ``rows`` (= run * S + state)."""
+
         def visits():
             n_s[rows if counted is None else rows[counted]] += 1
             return np.maximum(n_s[rows], 1)  # rows not counted (SARSA at a terminal step) are unused
+
         eps = _schedule_values(epsilon, episodes, visits)
         return _eps_greedy_many(q_rows[rows], eps, rng)
 
@@ -721,7 +739,7 @@ def _learn_vectorised(
         target = r + gamma * np.where(terminated, 0.0, future)
         entry = (base + s) * A + a
         n_flat[entry] += 1
-        step = _schedule_values(alpha, k, lambda: n_flat[entry])
+        step = _schedule_values(alpha, k, lambda: n_flat[entry])  # noqa: B023 (called right here)
         current = q_flat[entry]
         q_flat[entry] = current + step * (target - current)
 

@@ -492,8 +492,7 @@ def proper_policy(mdp: TabularMDP) -> np.ndarray:
     stuck = np.flatnonzero(np.isinf(d))
     if stuck.size:
         raise ValueError(
-            "no policy reaches a terminal state from "
-            f"{_state_list(mdp, stuck)}: there is no path to a terminal state"
+            f"no policy reaches a terminal state from {_state_list(mdp, stuck)}: there is no path to a terminal state"
         )
     closer = (support & (d[None, None, :] < d[:, None, None])).any(axis=2)  # (S, A)
     return np.argmax(closer, axis=1)
@@ -639,7 +638,7 @@ def policy_evaluation_iterative(
     v_new, diff, scratch = np.empty_like(v), np.empty_like(v), np.empty_like(v)
     history = []
     converged = False
-    for k in range(1, max_iter + 1):
+    for k in range(1, max_iter + 1):  # noqa: B007 (k is the count of sweeps)
         _affine(P_pi, v, mdp.gamma, r_pi, v_new, scratch)  # v_new = r_pi + gamma P_pi v
         history.append(_sup_distance(v_new, v, diff))
         v, v_new = v_new, v
@@ -780,7 +779,7 @@ def value_iteration(
     history = []
     converged = False
     bar = _progress(progress, max_iter, "value iteration")
-    for k in range(1, max_iter + 1):
+    for k in range(1, max_iter + 1):  # noqa: B007 (k is the count of sweeps)
         history.append(sweep.sweep(v, v_new))  # v_new = max_a q(v); the change max |v_new - v|
         v, v_new = v_new, v
         if bar is not None:
@@ -1085,21 +1084,16 @@ def _check_policy(policy, S: int, A: int, labels: tuple | None = None) -> np.nda
         bad = np.argwhere(~np.isfinite(pi) | (pi < 0))
         if bad.size:
             s, a = bad[0]
-            raise ValueError(
-                f"policy[s={format_label(labels[s])}, a={a}] = {pi[s, a]} is not a probability"
-            )
+            raise ValueError(f"policy[s={format_label(labels[s])}, a={a}] = {pi[s, a]} is not a probability")
         sums = pi.sum(axis=1)
         bad = np.flatnonzero(np.abs(sums - 1.0) > PROBABILITY_ATOL)
         if bad.size:
             s = bad[0]
             raise ValueError(
-                f"policy[s={format_label(labels[s])}] sums to {sums[s]:.10g}, not 1 "
-                f"(tolerance {PROBABILITY_ATOL:g})"
+                f"policy[s={format_label(labels[s])}] sums to {sums[s]:.10g}, not 1 (tolerance {PROBABILITY_ATOL:g})"
             )
         return pi
-    raise ValueError(
-        f"a policy must have shape (S,) (action indices) or (S, A) (probabilities); got shape {pi.shape}"
-    )
+    raise ValueError(f"a policy must have shape (S,) (action indices) or (S, A) (probabilities); got shape {pi.shape}")
 
 
 def _reaches(step: np.ndarray, targets: np.ndarray) -> np.ndarray:
@@ -1165,8 +1159,7 @@ def _proper_policy_sparse(mdp: TabularMDP) -> np.ndarray:
     stuck = np.flatnonzero(np.isinf(d))
     if stuck.size:
         raise ValueError(
-            "no policy reaches a terminal state from "
-            f"{_state_list(mdp, stuck)}: there is no path to a terminal state"
+            f"no policy reaches a terminal state from {_state_list(mdp, stuck)}: there is no path to a terminal state"
         )
     closer = np.zeros(S * A, dtype=bool)
     nearer = support & (d[P.indices] < d[entry_row // A])
@@ -1192,7 +1185,9 @@ def _require_proper(mdp: TabularMDP, P_pi: Any) -> None:
 # ----------------------------------------------------------------------
 
 
-def _affine(M: Any, x: np.ndarray, gamma: float, b: np.ndarray, out: np.ndarray, scratch: np.ndarray | None) -> np.ndarray:
+def _affine(
+    M: Any, x: np.ndarray, gamma: float, b: np.ndarray, out: np.ndarray, scratch: np.ndarray | None
+) -> np.ndarray:
     """``out = b + gamma * (M @ x)`` into ``out``, reading ``M`` once.
 
     ``M`` is a C-contiguous 2-D array or a CSR matrix with ``M.shape[0] ==
@@ -1251,8 +1246,12 @@ _BLOCKED_MIN_BYTES = 8 << 20
 
 
 def _large_sweeps(n_states: int, n_actions: int) -> bool:
-    """Whether a sparse MDP of this size is swept by the compiled (or blocked) sweep: ``q`` over :data:`_BLOCKED_MIN_BYTES`."""
+    """Whether a sparse MDP of this size is swept by the compiled (or blocked) sweep.
+
+    That is, when ``q`` is over :data:`_BLOCKED_MIN_BYTES`.
+    """
     return 8 * n_states * n_actions > _BLOCKED_MIN_BYTES
+
 
 #: A block spans about this many bytes of ``q`` and of ``P``'s rows: half of a 2 MiB L2 cache.
 _BLOCK_BYTES = 1 << 20

@@ -261,7 +261,9 @@ class ReplayMemory:
         if not isinstance(batch_size, (int, np.integer)) or isinstance(batch_size, bool) or batch_size < 1:
             raise ValueError(f"batch_size must be a positive integer; got {batch_size!r}")
         idx = rng.integers(0, self.size, size=batch_size)
-        return Transitions(self._obs[idx], self._actions[idx], self._rewards[idx], self._next_obs[idx], self._terminated[idx])
+        return Transitions(
+            self._obs[idx], self._actions[idx], self._rewards[idx], self._next_obs[idx], self._terminated[idx]
+        )
 
     # Read-only views of the stored transitions, oldest slot first in memory order.
     @property
@@ -388,7 +390,9 @@ def check_env_spaces(env: gym.Env) -> tuple[int, int, int]:
 def _check_obs(obs, obs_dim: int, where: str) -> np.ndarray:
     obs = np.asarray(obs, dtype=float)
     if obs.shape != (obs_dim,):
-        raise ValueError(f"env.{where} returned an observation of shape {obs.shape}; its observation space says ({obs_dim},)")
+        raise ValueError(
+            f"env.{where} returned an observation of shape {obs.shape}; its observation space says ({obs_dim},)"
+        )
     if not np.isfinite(obs).all():
         raise ValueError(f"env.{where} returned a non-finite observation {obs.tolist()}")
     return obs
@@ -467,6 +471,9 @@ def dqn(
         from tqdm.auto import tqdm
 
         steps = tqdm(steps, desc="dqn", leave=False)
+    # The DQN chapter prints this loop (inspect.getsource): formatting it would change the chapter's
+    # stored output, so it keeps its own layout.
+    # fmt: off
     for t in steps:
         # 1. Act epsilon-greedily on the online network.
         epsilon = linear_epsilon(t, c.epsilon_start, c.epsilon_end, c.epsilon_decay_steps)
@@ -528,6 +535,7 @@ def dqn(
         steps=c.total_steps,
         config=c,
     )
+    # fmt: on
 
 
 def evaluate(

@@ -11,9 +11,9 @@
 
 from __future__ import annotations
 
-import numpy as np
-
 from collections.abc import Iterable, Mapping
+
+import numpy as np
 
 from rlcourse._grid import (
     ACTIONS,
@@ -252,9 +252,7 @@ def grid_world(
     del targets, probs
     row, col = np.divmod(flat, n_cols)
     labels = list(zip((col + 1).tolist(), (row + 1).tolist()))
-    return TabularMDP.from_state_rewards(
-        P, r_s, gamma, terminal=terminal, state_labels=labels, action_labels=ACTIONS
-    )
+    return TabularMDP.from_state_rewards(P, r_s, gamma, terminal=terminal, state_labels=labels, action_labels=ACTIONS)
 
 
 def random_mdp(

@@ -124,7 +124,8 @@ class Features:
         if bad.size:
             s, a, i = (int(x) for x in bad[0])
             raise ValueError(
-                f"features must be finite; F[{s}, {a}, {i}] (state {s}, action {a}, feature {names[i]!r}) is {F[s, a, i]}"
+                f"features must be finite; F[{s}, {a}, {i}] (state {s}, action {a}, feature {names[i]!r}) "
+                f"is {F[s, a, i]}"
             )
         F.flags.writeable = False
         object.__setattr__(self, "F", F)
@@ -265,7 +266,7 @@ def cross_actions(
         raise ValueError(f"action_labels must have {A} entries; got {len(actions)}")
     F = np.zeros((S, A, k * A))
     for a in range(A):
-        F[:, a, a * k:(a + 1) * k] = phi
+        F[:, a, a * k : (a + 1) * k] = phi
     return Features(F, tuple(f"{n} | {actions[a]}" for a in range(A) for n in names))
 
 

@@ -319,7 +319,9 @@ def _evaluate(phi: FeatureFunction, s: int, a: int, d: int | None) -> np.ndarray
     except (TypeError, ValueError) as exc:
         raise ValueError(f"features(s={s}, a={a}) must return a numeric vector; {exc}") from None
     if f.ndim != 1 or f.size == 0 or (d is not None and f.size != d):
-        want = "a vector of length d >= 1" if d is None else f"a vector of length d = {d} (the length of features(0, 0))"
+        want = (
+            "a vector of length d >= 1" if d is None else f"a vector of length d = {d} (the length of features(0, 0))"
+        )
         raise ValueError(f"features(s={s}, a={a}) must return {want}; got shape {f.shape}")
     if not np.all(np.isfinite(f)):
         raise ValueError(f"features(s={s}, a={a}) must be finite; got {f.tolist()}")

@@ -189,9 +189,7 @@ def visit_returns(
     return out
 
 
-def mc_prediction(
-    episodes: Iterable[Episode], gamma: float = 1.0, first_visit: bool = True
-) -> dict[Hashable, float]:
+def mc_prediction(episodes: Iterable[Episode], gamma: float = 1.0, first_visit: bool = True) -> dict[Hashable, float]:
     """Monte Carlo estimates of the utilities: the average return after each state.
 
     .. math::
@@ -415,4 +413,3 @@ def mc_policy_evaluation(
         n_steps=int(lengths.sum()),
         n_truncated=n_truncated,
     )
-

@@ -85,9 +85,7 @@ def _labels(labels: Sequence[Hashable] | None, n: int, what: str) -> tuple:
     if labels is None:
         return tuple(range(n))
     labels = tuple(
-        tuple(x.tolist()) if isinstance(x, np.ndarray) else
-        x.item() if isinstance(x, np.generic) else x
-        for x in labels
+        tuple(x.tolist()) if isinstance(x, np.ndarray) else x.item() if isinstance(x, np.generic) else x for x in labels
     )
     if len(labels) != n:
         raise ValueError(f"{what}_labels has {len(labels)} entries, but there are {n} {what}s")
@@ -282,9 +280,7 @@ class TabularMDP:
         bad = np.argwhere(np.abs(sums - 1.0) > PROBABILITY_ATOL)
         if bad.size:
             s, a = bad[0]
-            raise ValueError(
-                f"P[{where(s, a)}] sums to {sums[s, a]:.10g}, not 1 (tolerance {PROBABILITY_ATOL:g})"
-            )
+            raise ValueError(f"P[{where(s, a)}] sums to {sums[s, a]:.10g}, not 1 (tolerance {PROBABILITY_ATOL:g})")
         bad = np.argwhere(~np.isfinite(R))
         if bad.size:
             s, a = bad[0]
@@ -367,8 +363,7 @@ class TabularMDP:
         S, A = self.n_states, self.n_actions
         if 8 * S * S * A > 2**31:
             raise ValueError(
-                f"a dense P for {S} states and {A} actions needs {8 * S * S * A / 2**30:.1f} GiB; "
-                "keep this MDP sparse"
+                f"a dense P for {S} states and {A} actions needs {8 * S * S * A / 2**30:.1f} GiB; keep this MDP sparse"
             )
         P = self.P.toarray().reshape(S, A, S)
         return TabularMDP(P, self.R, self.gamma, self.terminal, self.state_labels, self.action_labels)

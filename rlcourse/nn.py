@@ -62,10 +62,11 @@ from __future__ import annotations
 
 import copy
 import warnings
+from collections.abc import Sequence
 from dataclasses import dataclass
 from os import PathLike
 from pathlib import Path
-from typing import Literal, Sequence
+from typing import Literal
 
 import numpy as np
 
@@ -321,7 +322,9 @@ class MLP:
             if W.ndim != 2:
                 raise ValueError(f"weights[{l}] must be a 2-D array (n_in, n_out); got shape {W.shape}")
             if b.shape != (W.shape[1],):
-                raise ValueError(f"biases[{l}] must have shape ({W.shape[1]},) to match weights[{l}] {W.shape}; got {b.shape}")
+                raise ValueError(
+                    f"biases[{l}] must have shape ({W.shape[1]},) to match weights[{l}] {W.shape}; got {b.shape}"
+                )
             if l > 0 and W.shape[0] != self.weights[l - 1].shape[1]:
                 raise ValueError(
                     f"weights[{l}] has {W.shape[0]} inputs but layer {l - 1} has {self.weights[l - 1].shape[1]} outputs"
@@ -601,9 +604,7 @@ def loss_and_gradients(net: MLP, X: np.ndarray, y: np.ndarray, loss: str = "mse"
     return value, backward(net, cache, grad_out)
 
 
-def numerical_gradients(
-    net: MLP, X: np.ndarray, y: np.ndarray, loss: str = "mse", eps: float = 1e-6
-) -> Gradients:
+def numerical_gradients(net: MLP, X: np.ndarray, y: np.ndarray, loss: str = "mse", eps: float = 1e-6) -> Gradients:
     r"""Gradients by central finite differences, to check :func:`backward`.
 
     Each parameter :math:`\theta_j` in turn is moved by :math:`\pm\varepsilon`:

@@ -174,11 +174,19 @@ def plot_value_grid(
             dx.append(0.35 * ux)
             dy.append(0.35 * uy)
         colors = ["black" if light[s] else "white" for s in np.flatnonzero(show_arrow)]
-        ax.quiver(x, y, dx, dy, color=colors, angles="xy", scale_units="xy", scale=1,
-                  pivot="middle", width=0.012, headwidth=4)
+        ax.quiver(
+            x, y, dx, dy, color=colors, angles="xy", scale_units="xy", scale=1, pivot="middle", width=0.012, headwidth=4
+        )
     for s, (col, row) in enumerate(labels):
-        ax.text(col, row + (0.2 if show_arrow[s] else 0.0), format(v[s], fmt), ha="center", va="center",
-                color="black" if light[s] else "white", fontsize=11)
+        ax.text(
+            col,
+            row + (0.2 if show_arrow[s] else 0.0),
+            format(v[s], fmt),
+            ha="center",
+            va="center",
+            color="black" if light[s] else "white",
+            fontsize=11,
+        )
 
     ax.set_xticks(range(1, width + 1))
     ax.set_yticks(range(1, height + 1))
@@ -295,15 +303,15 @@ def plot_convergence(
 
 #: Unicode stand-ins for the Font Awesome icons of matplotlib's player buttons.
 _BUTTON_SYMBOLS = {
-    "fa fa-minus": "\u2212",                      # slower
-    "fa fa-fast-backward": "|\u25c0",             # first frame
-    "fa fa-step-backward": "\u25c1",              # previous frame
-    "fa fa-play fa-flip-horizontal": "\u25c0",    # play backwards
-    "fa fa-pause": "\u275a\u275a",                # pause
-    "fa fa-play": "\u25b6",                       # play
-    "fa fa-step-forward": "\u25b7",               # next frame
-    "fa fa-fast-forward": "\u25b6|",              # last frame
-    "fa fa-plus": "+",                            # faster
+    "fa fa-minus": "\u2212",  # slower
+    "fa fa-fast-backward": "|\u25c0",  # first frame
+    "fa fa-step-backward": "\u25c1",  # previous frame
+    "fa fa-play fa-flip-horizontal": "\u25c0",  # play backwards
+    "fa fa-pause": "\u275a\u275a",  # pause
+    "fa fa-play": "\u25b6",  # play
+    "fa fa-step-forward": "\u25b7",  # next frame
+    "fa fa-fast-forward": "\u25b6|",  # last frame
+    "fa fa-plus": "+",  # faster
 }
 
 

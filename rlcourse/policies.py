@@ -179,7 +179,7 @@ def tabular_sizes(env: gym.Env) -> tuple[int, int]:
     >>> tabular_sizes(gym.make("Pendulum-v1"))
     Traceback (most recent call last):
     ...
-    TypeError: env.observation_space must be Discrete (states numbered 0..S-1) for a tabular method; environment 'Pendulum-v1' has Box([-1. -1. -8.], [1. 1. 8.], (3,), float32)
+    TypeError: env.observation_space must be Discrete (states numbered 0..S-1) for a tabular method; ...Box(...)
     """
     for what, space in (("observation_space", env.observation_space), ("action_space", env.action_space)):
         things = "states" if what == "observation_space" else "integer actions"
@@ -236,8 +236,15 @@ def check_control_args(
     """
     env = make_env(env)
     S, A = tabular_sizes(env)
-    return (env, S, A, check_n_episodes(n_episodes), as_schedule(alpha, "alpha", allow_zero=False),
-            check_gamma(gamma), as_schedule(epsilon, "epsilon", allow_zero=True))
+    return (
+        env,
+        S,
+        A,
+        check_n_episodes(n_episodes),
+        as_schedule(alpha, "alpha", allow_zero=False),
+        check_gamma(gamma),
+        as_schedule(epsilon, "epsilon", allow_zero=True),
+    )
 
 
 def check_snapshots(snapshots: Any, n_episodes: int) -> tuple[int, ...]:

@@ -236,8 +236,12 @@ def least_squares(X: Any, y: Any, method: Literal["lstsq", "normal"] = "lstsq") 
         w, *_ = np.linalg.lstsq(X, y, rcond=None)
         return w
     if method == "normal":
-        return _spd_solve(X.T @ X, X.T @ y, "X^T X", "the columns of X are linearly dependent "
-                          "(or nearly so); use method='lstsq' or ridge")
+        return _spd_solve(
+            X.T @ X,
+            X.T @ y,
+            "X^T X",
+            "the columns of X are linearly dependent (or nearly so); use method='lstsq' or ridge",
+        )
     raise ValueError(f"method must be 'lstsq' or 'normal'; got {method!r}")
 
 
@@ -282,8 +286,12 @@ def ridge(X: Any, y: Any, lam: float) -> np.ndarray:
     X, y = _check_data(X, y)
     lam = _check_lam(lam)
     A = X.T @ X + lam * np.eye(X.shape[1])
-    return _spd_solve(A, X.T @ y, "X^T X + lam I", "with lam = 0 the columns of X must be "
-                      "linearly independent; use lam > 0 or least_squares")
+    return _spd_solve(
+        A,
+        X.T @ y,
+        "X^T X + lam I",
+        "with lam = 0 the columns of X must be linearly independent; use lam > 0 or least_squares",
+    )
 
 
 # ----------------------------------------------------------------------
@@ -707,8 +715,9 @@ def lms(
 
 
 def _result(w: np.ndarray, k: int, converged: bool, objective: list[float], step: float) -> IterativeResult:
-    return frozen_result(IterativeResult, w=w, iterations=k, converged=converged, objective=np.array(objective),
-                         step=float(step))
+    return frozen_result(
+        IterativeResult, w=w, iterations=k, converged=converged, objective=np.array(objective), step=float(step)
+    )
 
 
 # ----------------------------------------------------------------------

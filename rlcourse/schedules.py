@@ -125,9 +125,7 @@ class Schedule:
 
     def __post_init__(self) -> None:
         if self.kind not in KINDS:
-            raise ValueError(
-                f"unknown schedule kind {self.kind!r}; use one of " + ", ".join(repr(k) for k in KINDS)
-            )
+            raise ValueError(f"unknown schedule kind {self.kind!r}; use one of " + ", ".join(repr(k) for k in KINDS))
         for name in ("initial", "decay", "power", "minimum"):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):

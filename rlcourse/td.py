@@ -27,7 +27,7 @@ the target is the reward alone.  When a time limit cuts the episode
 (``truncated``), the state reached still has a future: the target keeps
 ``gamma * U(s')``.  :func:`td0_policy_evaluation` bootstraps on
 ``terminated`` only.
-"""
+"""  # noqa: E501 (the table of the two notations is wider than a line)
 
 from __future__ import annotations
 

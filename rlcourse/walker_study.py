@@ -399,7 +399,7 @@ class WalkerTables:
         return 360 * (int(theta1) % 360) + int(theta2) % 360
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def _grid() -> tuple[np.ndarray, ...]:
     t1, t2 = np.divmod(np.arange(_N_POSES), 360)
     hip, foot = forward_kinematics(t1, t2, degrees=True)
@@ -410,7 +410,7 @@ def _grid() -> tuple[np.ndarray, ...]:
     return attempt, mirror, hip, foot
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def _moves(rules: str) -> tuple[np.ndarray, ...]:
     """Pose tests and the (pose, action) transition tables of a rule set."""
     attempt, mirror, hip, foot = _grid()
@@ -429,7 +429,7 @@ def _moves(rules: str) -> tuple[np.ndarray, ...]:
     return illegal, new_base, next_pose.astype(np.int32), next_state
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def walker_tables(rules: str = "text", reward: str = "eq13_first_time") -> WalkerTables:
     """The walker's pose outcomes on the integer-degree grid (cached).
 
@@ -460,8 +460,20 @@ def walker_tables(rules: str = "text", reward: str = "eq13_first_time") -> Walke
     step_reward = np.where(illegal, -1.0, np.where(new_base, new_base_reward(reward), shaping))
     first_time = ~illegal & ~new_base & (reward in ("eq13_first_time", "matlab"))
     advance = np.where(new_base, foot_x, 0.0)
-    arrays = [attempt, mirror, hip_x, foot_x, illegal, new_base, shaping, step_reward, first_time, advance,
-              next_pose, next_state]
+    arrays = [
+        attempt,
+        mirror,
+        hip_x,
+        foot_x,
+        illegal,
+        new_base,
+        shaping,
+        step_reward,
+        first_time,
+        advance,
+        next_pose,
+        next_state,
+    ]
     for arr in arrays:
         arr.flags.writeable = False
     return WalkerTables(*arrays, rules=rules, reward=reward)
@@ -472,9 +484,7 @@ def walker_tables(rules: str = "text", reward: str = "eq13_first_time") -> Walke
 # ----------------------------------------------------------------------
 
 
-def learn_walker_lanes(
-    configs: Sequence[WalkerConfig], seeds: Sequence[int], *, progress: bool = True
-) -> WalkerLanes:
+def learn_walker_lanes(configs: Sequence[WalkerConfig], seeds: Sequence[int], *, progress: bool = True) -> WalkerLanes:
     """Many runs of :func:`learn_walker` at once, as lanes of numpy arrays.
 
     Lane ``i`` is ``learn_walker(configs[i], seed=seeds[i])``, bit for bit
@@ -675,7 +685,7 @@ class StudyResult:
     def totals(self, alpha: float, gamma: float) -> np.ndarray:
         """Totals of all trials of one setting, shape ``(trials, episodes)``."""
         j = self.settings.index((float(alpha), float(gamma)))
-        return self.lanes.totals[j * self.trials:(j + 1) * self.trials]
+        return self.lanes.totals[j * self.trials : (j + 1) * self.trials]
 
 
 def convergence_study(
@@ -724,8 +734,14 @@ def convergence_study(
     ((2, 2, 2), (1, 2, 2), ((0.25, 0.5), (0.25, 0.99)))
     """
     return convergence_studies(
-        [config], gammas=gammas, alphas=alphas, fixed_alpha=fixed_alpha, fixed_gamma=fixed_gamma,
-        trials=trials, seed=seed, progress=progress,
+        [config],
+        gammas=gammas,
+        alphas=alphas,
+        fixed_alpha=fixed_alpha,
+        fixed_gamma=fixed_gamma,
+        trials=trials,
+        seed=seed,
+        progress=progress,
     )[0]
 
 
@@ -777,8 +793,12 @@ def convergence_studies(
     for v, config in enumerate(configs):
         sl = slice(v * per_study, (v + 1) * per_study)
         part = WalkerLanes(
-            lanes.q[sl], lanes.totals[sl], lanes.distances[sl], lanes.base_changes[sl],
-            lanes.configs[sl], lanes.seeds[sl],
+            lanes.q[sl],
+            lanes.totals[sl],
+            lanes.distances[sl],
+            lanes.base_changes[sl],
+            lanes.configs[sl],
+            lanes.seeds[sl],
         )
         by_setting = part.totals.reshape(len(settings), trials, -1)
         discount = np.stack([by_setting[settings.index((fixed_alpha, g))] for g in gammas])
@@ -868,6 +888,11 @@ def greedy_walk(q: Any, config: WalkerConfig = TEXT, *, steps: int | None = None
         distances.append(info["distance"])
         changes.append(info["base_changes"])
     return WalkerWalk(
-        np.array(positions), np.array(poses), np.array(states), np.array(actions), np.array(rewards),
-        np.array(distances), np.array(changes),
+        np.array(positions),
+        np.array(poses),
+        np.array(states),
+        np.array(actions),
+        np.array(rewards),
+        np.array(distances),
+        np.array(changes),
     )

@@ -23,7 +23,6 @@ import time
 from pathlib import Path
 from typing import Any
 
-
 #: Puts the pipe ends on descriptors 3 and 4, where --remote-debugging-pipe expects them, then runs Chromium.
 _TRAMPOLINE = (
     "import os, sys; os.dup2(int(sys.argv[1]), 3); os.dup2(int(sys.argv[2]), 4); "
@@ -164,7 +163,9 @@ class Page:
         )
         if "exceptionDetails" in result:
             details = result["exceptionDetails"]
-            raise ProtocolError(f"{expression[:80]!r} raised: {details.get('exception', {}).get('description', details)}")
+            raise ProtocolError(
+                f"{expression[:80]!r} raised: {details.get('exception', {}).get('description', details)}"
+            )
         return result["result"].get("value")
 
     def wait_for(self, expression: str, timeout: float = 20.0, interval: float = 0.1) -> Any:

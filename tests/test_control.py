@@ -12,7 +12,6 @@ from gymnasium.wrappers import TimeLimit, TransformReward
 import rlcourse.envs  # noqa: F401  (registers rlcourse/GridWorld-v0)
 from rlcourse.control import QUANTILE_LEVELS, q_learning, run_seeds, sarsa
 from rlcourse.dp import is_greedy, optimal_actions, value_iteration
-from rlcourse.envs import GridWorld
 from rlcourse.policies import epsilon_greedy, epsilon_greedy_probabilities, greedy_action, start_run
 from rlcourse.schedules import Schedule, as_schedule, constant, exponential, inverse_time, visit_count
 
@@ -170,8 +169,16 @@ def test_a_time_limit_is_not_a_terminal_state(learner):
 
 @pytest.mark.parametrize("learner", ["q_learning", "sarsa"])
 def test_the_vectorised_learner_also_bootstraps_through_time_limits(learner):
-    runs = run_seeds(learner, lambda: TimeLimit(one_state(False), max_episode_steps=3), 4, 100,
-                     alpha=0.5, gamma=0.5, epsilon=0.0, progress=False)
+    runs = run_seeds(
+        learner,
+        lambda: TimeLimit(one_state(False), max_episode_steps=3),
+        4,
+        100,
+        alpha=0.5,
+        gamma=0.5,
+        epsilon=0.0,
+        progress=False,
+    )
     assert runs.vectorised
     np.testing.assert_allclose(runs.q[:, 0, 0], 2.0, atol=1e-9)
     assert (runs.episode_lengths == 3).all() and (runs.episode_returns == 3.0).all()
@@ -208,8 +215,12 @@ def test_the_vectorised_learner_is_reproducible_from_its_seeds():
 
 @pytest.mark.parametrize(
     ("env_id", "kwargs", "S", "A"),
-    [("rlcourse/GridWorld-v0", {}, 11, 4), ("FrozenLake-v1", {"map_name": "8x8"}, 64, 4),
-     ("CliffWalking-v1", {}, 48, 4), ("Taxi-v4", {}, 500, 6)],
+    [
+        ("rlcourse/GridWorld-v0", {}, 11, 4),
+        ("FrozenLake-v1", {"map_name": "8x8"}, 64, 4),
+        ("CliffWalking-v1", {}, 48, 4),
+        ("Taxi-v4", {}, 500, 6),
+    ],
 )
 def test_works_on_the_tabular_environments(env_id, kwargs, S, A):
     env = gym.make(env_id, **kwargs)
@@ -323,8 +334,9 @@ def test_robbins_monro_partial_sums():
 
 def test_an_exponential_epsilon_schedule_reduces_exploration_per_episode():
     # epsilon_k = 0.9 ** k: in the bandit the non-greedy actions are taken only early on.
-    result = q_learning(bandit([1.0, 0.0, 0.0]), 300, alpha=0.5, gamma=0.9,
-                        epsilon=exponential(1.0, 0.9), seed=0, progress=False)
+    result = q_learning(
+        bandit([1.0, 0.0, 0.0]), 300, alpha=0.5, gamma=0.9, epsilon=exponential(1.0, 0.9), seed=0, progress=False
+    )
     expected_random = sum(0.9**k * 2 / 3 for k in range(300))  # ~6.7 non-greedy choices
     assert result.visits[0, 1:].sum() < expected_random + 4 * np.sqrt(expected_random) + 3
 

@@ -87,7 +87,7 @@ def test_two_state_is_tied_at_gamma_one_half():
 # Published table: Russell & Norvig's 4x3 world (figures 17.2 and 17.3)
 # ----------------------------------------------------------------------
 
-# Figure 17.3, gamma = 1, R(s) = -0.04.
+# Figure 17.3, gamma = 1, R(s) = -0.04; laid out as the figure's grid, rows 3, 2, 1 (so not formatted).
 RN_UTILITIES = {
     (1, 3): 0.812, (2, 3): 0.868, (3, 3): 0.918, (4, 3): 1.0,
     (1, 2): 0.762, (3, 2): 0.660, (4, 2): -1.0,
@@ -95,7 +95,7 @@ RN_UTILITIES = {
 }  # fmt: skip
 
 # Figure 17.2(a): the optimal policy for R(s) = -0.04.  Note (3,1) goes
-# left, the long way round, rather than up past the -1.
+# left, the long way round, rather than up past the -1.  Laid out as the figure's grid.
 RN_POLICY = {
     (1, 3): RIGHT, (2, 3): RIGHT, (3, 3): RIGHT,
     (1, 2): UP, (3, 2): UP,
@@ -169,10 +169,14 @@ def test_4x3_discounted_utilities_satisfy_bellman_equation():
 RANDOM_CASES = [
     (seed, S, A, gamma, k)
     for seed, (S, A, gamma, k) in enumerate(
-        [(S, A, gamma, k) for S, A in [(1, 1), (2, 3), (5, 2), (8, 4), (15, 3)]
-         for gamma in (0.0, 0.5, 0.9, 0.99) for k in (None, 1)]
+        [
+            (S, A, gamma, k)
+            for S, A in [(1, 1), (2, 3), (5, 2), (8, 4), (15, 3)]
+            for gamma in (0.0, 0.5, 0.9, 0.99)
+            for k in (None, 1)
+        ]
     )
-]  # fmt: skip
+]
 
 
 @pytest.mark.parametrize("seed,S,A,gamma,k", RANDOM_CASES)
@@ -577,7 +581,9 @@ MDP = russell_norvig_4x3(gamma=0.9)
 
 
 def test_deterministic_policy_wrong_shape():
-    with pytest.raises(ValueError, match=re.escape("a deterministic policy must have shape (S,) = (11,); got shape (3,)")):
+    with pytest.raises(
+        ValueError, match=re.escape("a deterministic policy must have shape (S,) = (11,); got shape (3,)")
+    ):
         policy_evaluation_exact(MDP, np.zeros(3, dtype=int))
 
 
@@ -597,7 +603,9 @@ def test_deterministic_policy_action_out_of_range_names_the_state():
 
 
 def test_stochastic_policy_wrong_shape():
-    with pytest.raises(ValueError, match=re.escape("a stochastic policy must have shape (S, A) = (11, 4); got shape (11, 3)")):
+    with pytest.raises(
+        ValueError, match=re.escape("a stochastic policy must have shape (S, A) = (11, 4); got shape (11, 3)")
+    ):
         policy_evaluation_exact(MDP, np.full((11, 3), 1 / 3))
 
 

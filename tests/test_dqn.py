@@ -4,6 +4,8 @@ and every error path."""
 
 from __future__ import annotations
 
+import dataclasses
+
 import gymnasium as gym
 import numpy as np
 import pytest
@@ -205,8 +207,13 @@ def test_td_gradient_matches_finite_differences_with_the_target_held_fixed(loss)
     rng = np.random.default_rng(0)
     net = nn.init_mlp([3, 6, 4], rng=1)
     target = nn.init_mlp([3, 6, 4], rng=2)
-    batch = Transitions(rng.normal(size=(5, 3)), rng.integers(0, 4, 5), 3 * rng.normal(size=5),
-                        rng.normal(size=(5, 3)), np.array([False, True, False, False, True]))
+    batch = Transitions(
+        rng.normal(size=(5, 3)),
+        rng.integers(0, 4, 5),
+        3 * rng.normal(size=5),
+        rng.normal(size=(5, 3)),
+        np.array([False, True, False, False, True]),
+    )
     _, grads = td_loss_and_gradients(net, target, batch, 0.9, loss)
     theta = net.flat_params()
     numeric = np.zeros_like(theta)
@@ -261,8 +268,17 @@ def test_without_target_network_there_is_none():
 # Bootstrap on terminated, never on truncated
 # ----------------------------------------------------------------------
 
-BOOTSTRAP = dict(total_steps=3000, gamma=0.5, hidden=(16,), lr=3e-3, learning_starts=100, target_update=100,
-                 epsilon_decay_steps=100, epsilon_end=0.5, replay_capacity=1000)  # off-policy: try both actions often
+BOOTSTRAP = dict(
+    total_steps=3000,
+    gamma=0.5,
+    hidden=(16,),
+    lr=3e-3,
+    learning_starts=100,
+    target_update=100,
+    epsilon_decay_steps=100,
+    epsilon_end=0.5,
+    replay_capacity=1000,
+)  # off-policy: try both actions often
 
 
 @pytest.mark.parametrize("replay", [True, False])
@@ -340,7 +356,7 @@ def test_result_arrays_are_frozen():
     result = dqn(gym.make("CartPole-v1"), DQNConfig(total_steps=100, **TINY), seed=0, progress=False)
     with pytest.raises(ValueError):
         result.losses[0] = 0.0
-    with pytest.raises(Exception):
+    with pytest.raises(dataclasses.FrozenInstanceError):
         result.steps = 3
 
 
@@ -379,7 +395,9 @@ def test_multidimensional_box_is_a_value_error():
 
 
 def test_wrong_observation_shape_from_the_env_is_a_value_error():
-    with pytest.raises(ValueError, match=r"env.step\(\) returned an observation of shape \(2,\); its observation space says \(3,\)"):
+    with pytest.raises(
+        ValueError, match=r"env.step\(\) returned an observation of shape \(2,\); its observation space says \(3,\)"
+    ):
         dqn(BadObsEnv(shape=(2,)), DQNConfig(total_steps=5, **TINY), seed=0, progress=False)
 
 

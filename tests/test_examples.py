@@ -60,9 +60,9 @@ def test_two_state_structure():
 
 
 def test_random_mdp_is_reproducible_and_ignores_global_state():
-    np.random.seed(0)
+    np.random.seed(0)  # noqa: NPY002 (the global state, which must not matter)
     a = random_mdp(6, 3, 42)
-    np.random.seed(1)
+    np.random.seed(1)  # noqa: NPY002
     b = random_mdp(6, 3, np.random.default_rng(42))
     np.testing.assert_array_equal(a.P, b.P)
     np.testing.assert_array_equal(a.R, b.R)

@@ -165,7 +165,7 @@ def test_grid_features_of_each_kind(pit):
     per_action = grid_features(env, kind="per_action", pit=pit)
     assert per_action.dim == 4 * k and per_action.names[k] == f"1 | {mdp.action_labels[1]}"
     w = np.arange(4.0 * k)
-    np.testing.assert_allclose(per_action.q(w), np.stack([phi @ w[a * k:(a + 1) * k] for a in range(4)], axis=1))
+    np.testing.assert_allclose(per_action.q(w), np.stack([phi @ w[a * k : (a + 1) * k] for a in range(4)], axis=1))
 
     state = grid_features(env, kind="state", pit=pit)
     q = state.q(np.arange(1.0, k + 1))
@@ -229,8 +229,9 @@ def test_one_hot_runs_agree_for_every_episode_count():
     kwargs = dict(alpha=0.2, gamma=0.95, epsilon=0.3, seed=3, progress=False)
     features = one_hot_features(16, 4)
     for n in range(0, 25, 4):
-        assert np.array_equal(linear_q_learning("FrozenLake-v1", features, n, **kwargs).q,
-                              q_learning("FrozenLake-v1", n, **kwargs).q)
+        assert np.array_equal(
+            linear_q_learning("FrozenLake-v1", features, n, **kwargs).q, q_learning("FrozenLake-v1", n, **kwargs).q
+        )
 
 
 # ----------------------------------------------------------------------
@@ -282,8 +283,9 @@ def test_a_feature_set_that_contains_q_star_learns_q_star():
     # exactly at w = 1, and the expected semi-gradient step pulls w towards it.
     env = gym.make("rlcourse/GridWorld-v0")
     q_star = value_iteration(env.unwrapped.to_mdp(gamma=0.9), tol=1e-12).q
-    result = linear_q_learning(env, q_star[:, :, None], 3000, alpha=0.05, gamma=0.9, epsilon=0.3, seed=0,
-                               progress=False)
+    result = linear_q_learning(
+        env, q_star[:, :, None], 3000, alpha=0.05, gamma=0.9, epsilon=0.3, seed=0, progress=False
+    )
     assert result.w[0] == pytest.approx(1.0, abs=0.03)
     np.testing.assert_array_equal(result.policy, np.argmax(q_star, axis=1))
 
@@ -336,8 +338,9 @@ def test_divergence_is_reported():
     # Q = 100 w with alpha = 1: each update multiplies the error by 1 - 10^4.
     F = np.full((1, 1, 1), 100.0)
     with pytest.raises(FloatingPointError, match="diverged in episode .*smaller alpha"):
-        linear_q_learning(TimeLimit(OneState(False), 1), F, 500, alpha=1.0, gamma=0.9, epsilon=0.0, seed=0,
-                          progress=False)
+        linear_q_learning(
+            TimeLimit(OneState(False), 1), F, 500, alpha=1.0, gamma=0.9, epsilon=0.0, seed=0, progress=False
+        )
 
 
 # ----------------------------------------------------------------------
@@ -409,15 +412,27 @@ class BoxActions(gym.Env):
     [
         (Pendulum(), np.zeros((1, 3, 2)), TypeError, "observation_space must be Discrete"),
         (BoxActions(), np.zeros((2, 1, 2)), TypeError, "action_space must be Discrete"),
-        (GridWorld(), np.zeros((11, 3, 2)), ValueError,
-         r"features have shape \(11, 3, 2\) but the environment has 11 states and 4 actions"),
+        (
+            GridWorld(),
+            np.zeros((11, 3, 2)),
+            ValueError,
+            r"features have shape \(11, 3, 2\) but the environment has 11 states and 4 actions",
+        ),
         (GridWorld(), np.zeros((11, 4)), ValueError, r"features must have shape \(S, A, d\) = \(11, 4, d\)"),
         (GridWorld(), np.full((11, 4, 2), np.nan), ValueError, r"features must be finite; F\[0, 0, 0\]"),
         (GridWorld(), "features", ValueError, "features must be a Features, an array of shape"),
-        (GridWorld(), lambda s, a: [1.0] * (1 + (s + a) % 2), ValueError,
-         r"features\(s=0, a=1\) must return a vector of length d = 1 \(the length of features\(0, 0\)\)"),
-        (GridWorld(), lambda s, a: [1.0, np.nan if a == 2 else 0.0], ValueError,
-         r"features\(s=0, a=2\) must be finite"),
+        (
+            GridWorld(),
+            lambda s, a: [1.0] * (1 + (s + a) % 2),
+            ValueError,
+            r"features\(s=0, a=1\) must return a vector of length d = 1 \(the length of features\(0, 0\)\)",
+        ),
+        (
+            GridWorld(),
+            lambda s, a: [1.0, np.nan if a == 2 else 0.0],
+            ValueError,
+            r"features\(s=0, a=2\) must be finite",
+        ),
         (GridWorld(), lambda s, a: "ab", ValueError, r"features\(s=0, a=0\) must return a numeric vector"),
         (GridWorld(), lambda s, a: [[1.0]], ValueError, r"must return a vector of length d >= 1; got shape \(1, 1\)"),
     ],

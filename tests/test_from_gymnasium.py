@@ -113,8 +113,12 @@ def test_taxi_terminal_states_are_the_delivered_passenger(taxi):
     env, mdp = taxi
     assert (mdp.n_states, mdp.n_actions) == (500, 6)
     locs = env.unwrapped.locs
-    delivered = [s for s in range(500) for row, col, passenger, dest in [env.unwrapped.decode(s)]
-                 if passenger == dest and (row, col) == locs[dest]]
+    delivered = [
+        s
+        for s in range(500)
+        for row, col, passenger, dest in [env.unwrapped.decode(s)]
+        if passenger == dest and (row, col) == locs[dest]
+    ]
     assert np.flatnonzero(mdp.terminal).tolist() == delivered
     assert len(delivered) == 4
 
@@ -167,7 +171,9 @@ def test_env_without_a_table_is_refused_by_name():
 
 
 def test_malformed_entry():
-    with pytest.raises(ValueError, match=re.escape("TableEnv.P[0][1] contains (1.0, 0); expected (p, s', r, terminated)")):
+    with pytest.raises(
+        ValueError, match=re.escape("TableEnv.P[0][1] contains (1.0, 0); expected (p, s', r, terminated)")
+    ):
         TabularMDP.from_gymnasium(TableEnv({0: {0: [(1.0, 0, 0, False)], 1: [(1.0, 0)]}}), 0.9)
 
 

@@ -53,7 +53,7 @@ def test_time_limit_truncates():
     for t in range(1, 101):
         _, _, terminated, truncated, _ = env.step(LEFT)  # bump into the wall for ever
         assert not terminated
-    assert truncated and t == 100
+        assert truncated == (t == 100)
 
 
 def test_spaces_labels_and_order_match_the_4x3_mdp():
@@ -136,10 +136,10 @@ def test_same_seed_same_rollout():
 
 
 def test_reset_uses_only_the_env_generator():
-    np.random.seed(0)
+    np.random.seed(0)  # noqa: NPY002 (the global state, which must not matter)
     env = GridWorld(layout=["S.S", "S.S"])
     first = [env.reset(seed=3)[0]] + [env.reset()[0] for _ in range(20)]
-    np.random.seed(1)  # the global state is irrelevant
+    np.random.seed(1)  # noqa: NPY002 (the global state is irrelevant)
     second = [env.reset(seed=3)[0]] + [env.reset()[0] for _ in range(20)]
     assert first == second
     assert set(first) == {env.coords.index(c) for c in [(1, 1), (3, 1), (1, 2), (3, 2)]}

@@ -63,7 +63,9 @@ def test_parse_trial_rejects_garbage():
 
 
 def test_returns_of_the_three_trials():
-    assert discounted_returns([r for _, r in TRIALS[0]]) == pytest.approx([0.72, 0.76, 0.80, 0.84, 0.88, 0.92, 0.96, 1.0])
+    assert discounted_returns([r for _, r in TRIALS[0]]) == pytest.approx(
+        [0.72, 0.76, 0.80, 0.84, 0.88, 0.92, 0.96, 1.0]
+    )
     assert discounted_returns([r for _, r in TRIALS[2]]) == pytest.approx([-1.16, -1.12, -1.08, -1.04, -1.0])
 
 

@@ -158,7 +158,9 @@ def test_costs_with_terminal_state():
 
 
 def test_P_must_be_three_dimensional():
-    with pytest.raises(ValueError, match=re.escape("P must be a 3-D array P[s, a, s'] of shape (S, A, S); got shape (2, 2)")):
+    with pytest.raises(
+        ValueError, match=re.escape("P must be a 3-D array P[s, a, s'] of shape (S, A, S); got shape (2, 2)")
+    ):
         make(P=np.eye(2))
 
 
@@ -183,7 +185,9 @@ def test_R_shape_must_match_P():
 
 
 def test_terminal_shape():
-    with pytest.raises(ValueError, match=re.escape("terminal must be a boolean mask of shape (S,) = (2,); got shape (3,)")):
+    with pytest.raises(
+        ValueError, match=re.escape("terminal must be a boolean mask of shape (S,) = (2,); got shape (3,)")
+    ):
         make(terminal=[True, False, False])
 
 

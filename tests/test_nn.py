@@ -263,8 +263,17 @@ def test_fit_in_two_chunks_equals_fit_in_one():
     whole = nn.fit(net, X, y, iterations=60, batch_size=8, optimizer=opt, rng=np.random.default_rng(3), progress=False)
     rng = np.random.default_rng(3)
     first = nn.fit(net, X, y, iterations=25, batch_size=8, optimizer=opt, rng=rng, progress=False)
-    second = nn.fit(first.net, X, y, iterations=35, batch_size=8, optimizer=opt, rng=rng,
-                    state=first.optimizer_state, progress=False)
+    second = nn.fit(
+        first.net,
+        X,
+        y,
+        iterations=35,
+        batch_size=8,
+        optimizer=opt,
+        rng=rng,
+        state=first.optimizer_state,
+        progress=False,
+    )
     assert all(np.array_equal(p, q) for p, q in zip(whole.net.params(), second.net.params()))
     assert second.optimizer_state.t == 60 and first.optimizer_state.t == 25
 
@@ -459,8 +468,15 @@ def test_bad_optimiser_settings():
     with pytest.raises(ValueError, match="beta2 must be in"):
         nn.Adam(beta2=1.0)
     with pytest.raises(TypeError, match=r"optimizer must be SGD\(...\) or Adam\(...\)"):
-        nn.fit(nn.init_mlp([1, 2, 1], rng=0), np.zeros((3, 1)), np.zeros(3), iterations=1,
-               optimizer="adam", rng=0, progress=False)
+        nn.fit(
+            nn.init_mlp([1, 2, 1], rng=0),
+            np.zeros((3, 1)),
+            np.zeros(3),
+            iterations=1,
+            optimizer="adam",
+            rng=0,
+            progress=False,
+        )
     net = nn.init_mlp([1, 2, 1], rng=0)
     other = nn.init_mlp([1, 3, 1], rng=0)
     opt = nn.SGD()
@@ -483,7 +499,9 @@ def test_divergence_is_detected_and_reported():
     # Full-batch gradient descent on a line with step 2.0 > 2 / L overshoots and blows up.
     X = np.linspace(-3, 3, 30).reshape(-1, 1)
     net = nn.MLP([[[0.0]]], [[0.0]], ["identity"])
-    with pytest.warns(nn.DivergenceWarning, match=r"training diverged.*at step \d+ \(try a smaller learning rate than 2.0\)"):
+    with pytest.warns(
+        nn.DivergenceWarning, match=r"training diverged.*at step \d+ \(try a smaller learning rate than 2.0\)"
+    ):
         res = nn.fit(net, X, 3 * X, epochs=2000, batch_size=30, optimizer=nn.SGD(lr=2.0), rng=0, progress=False)
     assert res.diverged
     first_bad = int(np.argmax(~np.isfinite(res.losses)))

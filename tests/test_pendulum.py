@@ -274,8 +274,9 @@ def test_tabular_observation_is_nearest_cell_to_the_bit():
     assert env.observation(np.array([0.0, 7.9])) == nearest_cell(0.0, 7.9, 37, 29, max_speed=8.0) == 28
 
 
-@pytest.mark.parametrize(("name", "value"), [("dt", -0.1), ("substeps", 0), ("gravity", float("nan")),
-                                             ("max_speed", 0.0), ("cost_u", -1.0)])
+@pytest.mark.parametrize(
+    ("name", "value"), [("dt", -0.1), ("substeps", 0), ("gravity", float("nan")), ("max_speed", 0.0), ("cost_u", -1.0)]
+)
 def test_a_bad_constant_set_on_the_instance_is_rejected_at_the_next_step(name, value):
     env = Pendulum()
     env.reset()
@@ -294,8 +295,9 @@ def test_render_draws_the_pendulum_where_it_is():
         assert image.shape == (size, size, 3) and image.dtype == np.uint8
         ys, xs = np.nonzero(np.all(image == (40, 90, 200), axis=2))  # the bob
         c, scale = size / 2, 0.38 * size
-        np.testing.assert_allclose([xs.mean() + 0.5, ys.mean() + 0.5],
-                                   [c + scale * np.sin(theta), c + scale * np.cos(theta)], atol=1.5)
+        np.testing.assert_allclose(
+            [xs.mean() + 0.5, ys.mean() + 0.5], [c + scale * np.sin(theta), c + scale * np.cos(theta)], atol=1.5
+        )
 
 
 def test_render_without_mode_warns():
@@ -535,8 +537,9 @@ def test_bad_dynamics_input_is_rejected():
         pendulum_step(0.0, 0.0, "push")
 
 
-@pytest.mark.parametrize("controls, match", [((), "non-empty"), ((1.0, 1.0), "distinct"),
-                                             ((0.0, np.inf), "finite"), ([[1.0, 2.0]], "1-D")])
+@pytest.mark.parametrize(
+    "controls, match", [((), "non-empty"), ((1.0, 1.0), "distinct"), ((0.0, np.inf), "finite"), ([[1.0, 2.0]], "1-D")]
+)
 def test_bad_controls_are_rejected(controls, match):
     with pytest.raises(ValueError, match=match):
         Pendulum(controls=controls)

@@ -29,8 +29,9 @@ def texts(fig):
 
 def test_value_grid_figure(solved):
     mdp, result = solved
-    fig = plot_value_grid(result.v, mdp.state_labels, policy=result.policy, terminal=mdp.terminal, fmt=".3f",
-                          title="4x3")
+    fig = plot_value_grid(
+        result.v, mdp.state_labels, policy=result.policy, terminal=mdp.terminal, fmt=".3f", title="4x3"
+    )
     assert isinstance(fig, Figure)
     assert repr(fig) == "<Figure size 640x480 with 2 Axes>"
     assert tuple(fig.get_size_inches()) == FIGSIZE
@@ -103,8 +104,9 @@ def test_frozen_lake_with_its_own_coordinates():
     mdp = TabularMDP.from_gymnasium(env, gamma=0.9)
     result = value_iteration(mdp)
     labels = [(s % 4 + 1, 4 - s // 4) for s in range(16)]  # row 0 of the map is the top
-    fig = plot_value_grid(result.v, labels, policy=result.policy, terminal=mdp.terminal,
-                          action_labels=["left", "down", "right", "up"])
+    fig = plot_value_grid(
+        result.v, labels, policy=result.policy, terminal=mdp.terminal, action_labels=["left", "down", "right", "up"]
+    )
     assert len(fig.axes[0].texts) == 16
 
 

@@ -66,8 +66,16 @@ def test_coverage_features_follow_the_lecture_order():
     rng = np.random.default_rng(1)
     x, y = rng.uniform(-2, 2, 9), rng.uniform(-2, 2, 9)
     expected = {
-        "1": np.ones_like(x), "x": x, "x^2": x**2, "x^3": x**3, "xy": x * y,
-        "xy^2": x * y**2, "x^2y": x**2 * y, "y": y, "y^2": y**2, "y^3": y**3,
+        "1": np.ones_like(x),
+        "x": x,
+        "x^2": x**2,
+        "x^3": x**3,
+        "xy": x * y,
+        "xy^2": x * y**2,
+        "x^2y": x**2 * y,
+        "y": y,
+        "y^2": y**2,
+        "y^3": y**3,
     }
     F = coverage_features(x, y)
     assert F.shape == (9, 10)

@@ -14,8 +14,8 @@ import pytest
 import scipy.sparse
 
 from rlcourse import _kernels, dp
+from rlcourse._grid import grid_model
 from rlcourse._kernels import bellman_sweep, unsigned
-from rlcourse._grid import RUSSELL_NORVIG_LAYOUT, RUSSELL_NORVIG_TERMINALS, grid_model
 from rlcourse.dp import (
     ConvergenceWarning,
     bellman_backup,
@@ -25,7 +25,6 @@ from rlcourse.dp import (
     policy_chain,
     policy_evaluation,
     policy_evaluation_exact,
-    policy_evaluation_iterative,
     policy_iteration,
     proper_policy,
     value_iteration,
@@ -79,10 +78,15 @@ def assert_same_solutions(dense, sparse, *, gamma_one_pi=True):
 RANDOM_CASES = [
     (seed, S, A, gamma, k)
     for seed, (S, A, gamma, k) in enumerate(
-        [(S, A, gamma, k) for S, A in [(1, 1), (2, 3), (6, 2), (12, 4), (30, 3)]
-         for gamma in (0.0, 0.5, 0.9, 0.99) for k in (None, 1, 3) if k is None or k <= S]
+        [
+            (S, A, gamma, k)
+            for S, A in [(1, 1), (2, 3), (6, 2), (12, 4), (30, 3)]
+            for gamma in (0.0, 0.5, 0.9, 0.99)
+            for k in (None, 1, 3)
+            if k is None or k <= S
+        ]
     )
-]  # fmt: skip
+]
 
 
 # ----------------------------------------------------------------------
@@ -156,7 +160,9 @@ def test_improper_states_agree_on_the_noiseless_4x3():
 
 def test_improper_policy_at_gamma_one_is_refused_in_sparse_form():
     sparse = russell_norvig_4x3(noise=0.0).to_sparse()
-    with pytest.raises(ValueError, match=re.escape("does not reach a terminal state with probability 1 from 5 states (1,1)")):
+    with pytest.raises(
+        ValueError, match=re.escape("does not reach a terminal state with probability 1 from 5 states (1,1)")
+    ):
         policy_evaluation_exact(sparse, np.full(11, 1))
 
 
@@ -273,8 +279,9 @@ def same_result(a, b):
     assert a.iterations == b.iterations and a.converged == b.converged
 
 
-@pytest.mark.parametrize("kind,block_bytes", [("fused", None), ("blocked", 1), ("blocked", 150), ("blocked", 700),
-                                              ("blocked", 10**6)])  # fmt: skip
+@pytest.mark.parametrize(
+    "kind,block_bytes", [("fused", None), ("blocked", 1), ("blocked", 150), ("blocked", 700), ("blocked", 10**6)]
+)
 def test_large_sweeps_do_not_change_a_single_bit(monkeypatch, kind, block_bytes):
     """The compiled sweep, and blocks of one state, a few states (an uneven last block) or a single
     block: the floats of whole sweeps, which small problems use."""
@@ -500,13 +507,21 @@ def test_sparse_row_sum_tolerance_is_1e_8():
 
 def test_sparse_duplicates_are_summed_before_validation():
     # (s=0, a=0) -> 0 given as 0.5 + 0.5: one entry, probability 1.
-    coo = scipy.sparse.coo_array(([0.5, 0.5, 1.0, 1.0, 0.6, 0.6], ([0, 0, 1, 2, 3, 3], [0, 0, 1, 1, 1, 1])), shape=(4, 2))
+    coo = scipy.sparse.coo_array(
+        ([0.5, 0.5, 1.0, 1.0, 0.6, 0.6], ([0, 0, 1, 2, 3, 3], [0, 0, 1, 1, 1, 1])), shape=(4, 2)
+    )
     with pytest.raises(ValueError, match=re.escape("P[s=(1,2), a='down'] sums to 1.2")):
         TabularMDP(coo, R_OK, 0.9, **LABELS)
 
 
 def test_sparse_rows_must_be_a_multiple_of_the_states():
-    with pytest.raises(ValueError, match=re.escape("a sparse P must have shape (S * A, S), row s * A + a holding P[s, a, :]; got shape (3, 2), and 3 rows are not a multiple of S = 2")):
+    with pytest.raises(
+        ValueError,
+        match=re.escape(
+            "a sparse P must have shape (S * A, S), row s * A + a holding P[s, a, :]; got shape (3, 2), "
+            "and 3 rows are not a multiple of S = 2"
+        ),
+    ):
         TabularMDP(scipy.sparse.csr_array(np.eye(2)[[0, 1, 1]]), np.zeros((2, 1)), 0.9)
 
 
@@ -564,7 +579,9 @@ def test_krylov_evaluation_on_a_dense_mdp_and_at_gamma_one():
     policy = proper_policy(mdp)
     exact = policy_evaluation_exact(mdp, policy)
     np.testing.assert_allclose(policy_evaluation_exact(mdp, policy, solver="krylov", tol=1e-12), exact, atol=1e-10)
-    np.testing.assert_allclose(policy_evaluation_exact(mdp.to_sparse(), policy, solver="krylov", tol=1e-12), exact, atol=1e-10)
+    np.testing.assert_allclose(
+        policy_evaluation_exact(mdp.to_sparse(), policy, solver="krylov", tol=1e-12), exact, atol=1e-10
+    )
 
 
 def test_auto_solver_switches_at_the_documented_threshold(monkeypatch):
@@ -643,8 +660,11 @@ def test_modified_policy_iteration_with_large_k_is_policy_iteration(sparse):
 @pytest.mark.parametrize("gamma", [0.5, 0.9, 0.99])
 def test_modified_policy_iteration_guarantees(k, gamma):
     """||v - v*|| <= tol for the returned values and ||v_pi - v*|| <= 2 tol for the greedy policy."""
-    for mdp in (random_mdp(25, 3, rng=int(100 * gamma) + k, gamma=gamma, n_successors=4, sparse=True),
-                russell_norvig_4x3(gamma=gamma), grid_world(8, 8, gamma=gamma)):
+    for mdp in (
+        random_mdp(25, 3, rng=int(100 * gamma) + k, gamma=gamma, n_successors=4, sparse=True),
+        russell_norvig_4x3(gamma=gamma),
+        grid_world(8, 8, gamma=gamma),
+    ):
         v_star = policy_iteration(mdp).v
         for tol in (1e-2, 1e-6):
             result = modified_policy_iteration(mdp, k=k, tol=tol)
@@ -727,7 +747,7 @@ def test_progress_bars_can_be_switched_on():
 def per_cell_grid(layout, terminals, reward, noise):
     """The original cell-by-cell construction of the grid model, as a reference."""
     rows = list(layout)
-    height, width = len(rows), len(rows[0])
+    height = len(rows)
     coords, cells = [], []
     for row in range(1, height + 1):
         for col, char in enumerate(rows[height - row], start=1):
@@ -829,7 +849,9 @@ def test_grid_world_has_three_successors_per_action_inside():
     row = mdp.P[[s * 4 + 0]]  # up from (3,3): (3,4) 0.8, (2,3) 0.1, (4,3) 0.1
     got = {mdp.state_labels[t]: p for t, p in zip(row.indices, row.data)}
     assert got == pytest.approx({(3, 4): 0.8, (2, 3): 0.1, (4, 3): 0.1})
-    assert (np.diff(mdp.P.indptr).reshape(-1, 4)[[mdp.state_index((c, r)) for c in (2, 3, 4, 5) for r in (2, 3, 4)]] == 3).all()
+    assert (
+        np.diff(mdp.P.indptr).reshape(-1, 4)[[mdp.state_index((c, r)) for c in (2, 3, 4, 5) for r in (2, 3, 4)]] == 3
+    ).all()
 
 
 def test_grid_world_default_terminals_and_gamma():

@@ -58,8 +58,11 @@ def test_td_update_works_elementwise_on_arrays():
 
 @pytest.mark.parametrize(
     ("alpha", "gamma", "message"),
-    [(0.0, 1.0, "alpha must be in \\(0, 1\\]; got 0.0"), (1.5, 1.0, "alpha must be in \\(0, 1\\]; got 1.5"),
-     (0.1, 1.1, "gamma must be in \\[0, 1\\]; got 1.1")],
+    [
+        (0.0, 1.0, "alpha must be in \\(0, 1\\]; got 0.0"),
+        (1.5, 1.0, "alpha must be in \\(0, 1\\]; got 1.5"),
+        (0.1, 1.1, "gamma must be in \\[0, 1\\]; got 1.1"),
+    ],
 )
 def test_td_update_rejects_bad_step_sizes(alpha, gamma, message):
     with pytest.raises(ValueError, match=message):

@@ -185,9 +185,19 @@ def test_no_grid_pose_is_near_a_threshold_except_exact_ties():
     dist = np.hypot(fx, fy)
     moved = fx[attempt] - fx[:, None]
     gaps = [
-        hx - lo, hx - hi, fy, fy - hy, dist - 1.0, moved,  # the text's comparisons
-        hx - lo + 0.001, hx - hi - 0.001, fy + 0.001, fy - hy + 0.5, np.abs(fy) - 0.001,  # the code's
-        dist - SQRT2 / 2, np.hypot(SQRT2 - fx, fy),
+        hx - lo,
+        hx - hi,
+        fy,
+        fy - hy,
+        dist - 1.0,
+        moved,  # the text's comparisons
+        hx - lo + 0.001,
+        hx - hi - 0.001,
+        fy + 0.001,
+        fy - hy + 0.5,
+        np.abs(fy) - 0.001,  # the code's
+        dist - SQRT2 / 2,
+        np.hypot(SQRT2 - fx, fy),
     ]
     for g in gaps:
         g = np.abs(np.ravel(g))
@@ -418,7 +428,10 @@ def test_a_short_learning_run_makes_progress(config):
 def test_convergence_study_shapes_and_lane_layout():
     code, text = convergence_studies(
         [WalkerConfig.code(episodes=2, steps=50), WalkerConfig(episodes=2, steps=50)],
-        gammas=(0.5, 0.99), alphas=(0.1, 0.25), trials=3, progress=False,
+        gammas=(0.5, 0.99),
+        alphas=(0.1, 0.25),
+        trials=3,
+        progress=False,
     )
     assert code.settings == ((0.25, 0.5), (0.25, 0.99), (0.1, 0.99))
     assert code.discount_totals.shape == (2, 3, 2) and code.rate_totals.shape == (2, 3, 2)
@@ -427,8 +440,9 @@ def test_convergence_study_shapes_and_lane_layout():
     i = code.lane(0.25, 0.5, 2)
     assert code.lanes.configs[i].gamma == 0.5 and code.lanes.configs[i].rules == "code"
     assert text.lanes.configs[0].rules == "text"
-    alone = convergence_study(WalkerConfig.code(episodes=2, steps=50), gammas=(0.5, 0.99), alphas=(0.1, 0.25),
-                              trials=3, progress=False)
+    alone = convergence_study(
+        WalkerConfig.code(episodes=2, steps=50), gammas=(0.5, 0.99), alphas=(0.1, 0.25), trials=3, progress=False
+    )
     np.testing.assert_array_equal(alone.discount_totals, code.discount_totals)
     # common random numbers: trial t of every setting has the same seed
     assert code.lanes.seeds[code.lane(0.25, 0.5, 1)] == code.lanes.seeds[code.lane(0.1, 0.99, 1)]
@@ -483,8 +497,16 @@ def test_bad_function_arguments():
 
 
 def test_bad_learner_arguments():
-    for field, value in (("alpha", 0.0), ("alpha", 1.5), ("gamma", -0.1), ("update", "td"),
-                         ("random_actions", "some"), ("episodes", 0), ("epsilon", 2.0), ("reward", "x")):
+    for field, value in (
+        ("alpha", 0.0),
+        ("alpha", 1.5),
+        ("gamma", -0.1),
+        ("update", "td"),
+        ("random_actions", "some"),
+        ("episodes", 0),
+        ("epsilon", 2.0),
+        ("reward", "x"),
+    ):
         with pytest.raises(ValueError, match=field):
             WalkerConfig(**{field: value})
     with pytest.raises(TypeError, match="config"):

@@ -49,7 +49,9 @@ def portable_env(openblas_core: str | None) -> tuple[dict[str, str], list[str]]:
     after = numpy_features(env)
     still_on = [f for f in dispatch if f in after["on"]]
     if still_on:
-        raise SystemExit(f"portable: numpy did not switch off {still_on} (NPY_DISABLE_CPU_FEATURES={' '.join(dispatch)})")
+        raise SystemExit(
+            f"portable: numpy did not switch off {still_on} (NPY_DISABLE_CPU_FEATURES={' '.join(dispatch)})"
+        )
     if openblas_core:
         if "OPENBLAS_CORETYPE" in os.environ:
             raise SystemExit(

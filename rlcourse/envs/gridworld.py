@@ -172,8 +172,7 @@ class GridWorld(gym.Env):
                 a: (
                     [(1.0, s, float(model.r_s[s]), True)]
                     if model.terminal[s]
-                    else [(float(p), int(t), float(model.r_s[s]), False)
-                          for t, p in enumerate(model.P[s, a]) if p > 0]
+                    else [(float(p), int(t), float(model.r_s[s]), False) for t, p in enumerate(model.P[s, a]) if p > 0]
                 )
                 for a in range(len(ACTIONS))
             }
@@ -249,7 +248,7 @@ class GridWorld(gym.Env):
                     color = self.colors["good" if self.terminals[char] >= 0 else "bad"]
                 else:
                     continue
-                image[char_row * c:(char_row + 1) * c, char_col * c:(char_col + 1) * c] = color
+                image[char_row * c : (char_row + 1) * c, char_col * c : (char_col + 1) * c] = color
         image[::c, :] = self.colors["grid"]
         image[:, ::c] = self.colors["grid"]
         image[-1, :] = self.colors["grid"]
@@ -259,5 +258,5 @@ class GridWorld(gym.Env):
             y0, x0 = (model.height - row) * c, (col - 1) * c
             yy, xx = np.mgrid[0:c, 0:c]
             disc = (yy - c / 2 + 0.5) ** 2 + (xx - c / 2 + 0.5) ** 2 <= (0.3 * c) ** 2
-            image[y0:y0 + c, x0:x0 + c][disc] = self.colors["agent"]
+            image[y0 : y0 + c, x0 : x0 + c][disc] = self.colors["agent"]
         return image

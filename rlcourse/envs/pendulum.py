@@ -206,8 +206,11 @@ def _cost_scalar(theta: float, omega: float, u: float, cost_omega: float, cost_u
     ``omega`` and ``u`` are 0-d arrays (numpy's power loop); ``x * x`` and
     the two pows can differ in the last bit.
     """
-    return (float(np.float64(theta - np.pi) ** 2) + cost_omega * float(np.power(omega, 2.0))
-            + cost_u * float(np.power(u, 2.0)))
+    return (
+        float(np.float64(theta - np.pi) ** 2)
+        + cost_omega * float(np.power(omega, 2.0))
+        + cost_u * float(np.power(u, 2.0))
+    )
 
 
 def pendulum_energy(theta: Any, omega: Any, *, gravity: float = _GRAVITY) -> np.ndarray:
@@ -465,7 +468,7 @@ def _draw(state: np.ndarray, u: float | None, size: int) -> np.ndarray:
         y0 = int(0.92 * size)
         length = int(0.3 * size)
         x0, x1 = (int(c) - length, int(c)) if u < 0 else (int(c), int(c) + length)
-        image[y0:y0 + max(2, size // 50), x0:x1] = (205, 85, 85)
+        image[y0 : y0 + max(2, size // 50), x0:x1] = (205, 85, 85)
     return image
 
 
@@ -800,7 +803,9 @@ def animate(
     if controls is not None:
         controls = np.asarray(controls, dtype=float)
         if controls.ndim != 1 or len(controls) not in (len(states), len(states) - 1):
-            raise ValueError(f"controls must have length {len(states)} or {len(states) - 1}; got shape {controls.shape}")
+            raise ValueError(
+                f"controls must have length {len(states)} or {len(states) - 1}; got shape {controls.shape}"
+            )
     fig, ax = plt.subplots(figsize=(figsize, figsize), dpi=dpi)
     ax.set_xlim(-1.25, 1.25)
     ax.set_ylim(-1.25, 1.25)
@@ -831,8 +836,9 @@ def animate(
     return anim
 
 
-def animation_html(states: Any, *, dt: float = _DT, controls: Sequence[float] | None = None,
-                   figsize: float = 2.6, dpi: int = 60) -> str:
+def animation_html(
+    states: Any, *, dt: float = _DT, controls: Sequence[float] | None = None, figsize: float = 2.6, dpi: int = 60
+) -> str:
     """The animation of :func:`animate` as self-contained HTML (``to_jshtml``).
 
     The frames are embedded as PNG images with JavaScript controls, so it

@@ -567,6 +567,8 @@ class SimpleWalker(gym.Env):
         self._start_hip_x = self.base_x + float(hip[0])
         return STANDING, self._info(STANDING)
 
+    # The walker chapter prints this method (inspect.getsource): it keeps its own layout.
+    # fmt: off
     def step(self, action: int):
         if self.theta is None:
             raise RuntimeError("call reset() before step()")
@@ -601,6 +603,7 @@ class SimpleWalker(gym.Env):
         # terminated=False: the walker never reaches a terminal state; truncated=False: the
         # time limit is added by gymnasium.make.
         return obs, reward, False, False, self._info(obs)
+    # fmt: on
 
     # -- helpers --------------------------------------------------------
 
@@ -641,7 +644,8 @@ class SimpleWalker(gym.Env):
         if self.render_mode is None:
             gym.logger.warn(
                 "You are calling render method without specifying any render mode, "
-                'e.g. SimpleWalker(render_mode="rgb_array") or gym.make("rlcourse/SimpleWalker-v0", render_mode="rgb_array")'
+                'e.g. SimpleWalker(render_mode="rgb_array") or '
+                'gym.make("rlcourse/SimpleWalker-v0", render_mode="rgb_array")'
             )
             return None
         if self.theta is None:
@@ -834,7 +838,8 @@ def _as_trajectories(positions: Any) -> np.ndarray:
         a = a[None]
     if a.ndim != 4 or a.shape[2:] != (3, 2) or a.shape[1] == 0:
         raise ValueError(
-            f"positions must have shape (T, 3, 2) or (W, T, 3, 2): (base, hip, foot) per frame; got {np.shape(positions)}"
+            f"positions must have shape (T, 3, 2) or (W, T, 3, 2): (base, hip, foot) per frame; "
+            f"got {np.shape(positions)}"
         )
     if not np.all(np.isfinite(a)):
         raise ValueError("positions contains NaN or infinite values")
@@ -849,6 +854,8 @@ def _check_pose(theta: Any, name: str) -> tuple[int, int]:
     out = []
     for t in (t1, t2):
         if isinstance(t, bool) or not isinstance(t, numbers.Integral):
-            raise ValueError(f"{name} must be a pair of integer degrees (the pose lives on a 1-degree grid); got {theta!r}")
+            raise ValueError(
+                f"{name} must be a pair of integer degrees (the pose lives on a 1-degree grid); got {theta!r}"
+            )
         out.append(int(t) % 360)
     return out[0], out[1]
