@@ -7,11 +7,12 @@ world's rules, +1 and -1 exits in the top-right corner, living reward
 everywhere.  Every solver gets the same problem:
 
 * rlcourse: the sparse ``(S * A, S)`` CSR form (and, for the small
-  problems, the dense form too).  At 10^6 states its sweeps are one
-  compiled loop (numba, :mod:`rlcourse._numba_sweeps`); rows
+  problems, the dense form too), which :mod:`rlcourse.dp` hands over to
+  :mod:`rlcourse.dp_large`.  With numba (the ``fast`` extra) its sweeps are
+  one compiled loop (:mod:`rlcourse._numba_sweeps`) from
+  ``dp_large.COMPILED_MIN_PAIRS`` state-action pairs on; rows
   ``rlcourse-scipy`` time the same solve with ``RLCOURSE_NUMBA=0``, the
-  blocked scipy sweep rlcourse falls back to without numba (same values,
-  to the bit).
+  blocked scipy sweep rlcourse has without numba (same values, to the bit).
 * QuantEcon ``DiscreteDP`` in its sparse state-action-pair form
   (``s_indices``, ``a_indices``, ``R`` of shape ``(L,)``, ``Q`` a CSR
   matrix of shape ``(L, S + 1)``): the rows ``s * A + a`` of rlcourse's
@@ -238,20 +239,21 @@ def worker(spec: dict) -> dict:
     if package.startswith("rlcourse"):
         if package == "rlcourse-scipy":
             os.environ["RLCOURSE_NUMBA"] = "0"  # the blocked scipy sweep instead of the compiled one
-        from rlcourse import dp
+        from rlcourse import dp_large
         from rlcourse.dp import modified_policy_iteration, policy_iteration, value_iteration
 
         if package == "rlcourse-dense":
             mdp = mdp.to_dense()
-        if large(kind, size):
-            # Compile (or load from numba's disk cache) the sweep of large sparse MDPs before timing,
-            # with and without greedy actions, as QuantEcon's numba functions are below.  Small
-            # problems never import numba (about 110 MB of the peak RSS).
-            saved, dp._BLOCKED_MIN_BYTES = dp._BLOCKED_MIN_BYTES, 0
+        if compiled_here(kind, size) and package == "rlcourse":
+            # Compile (or load from numba's disk cache) the kernels of large sparse MDPs before timing,
+            # with and without greedy actions, as QuantEcon's numba functions are below.  Problems
+            # below dp_large.COMPILED_MIN_PAIRS never import numba (about 110 MB of the peak RSS).
+            saved, dp_large.COMPILED_MIN_PAIRS = dp_large.COMPILED_MIN_PAIRS, 0
             tiny = build_mdp("grid", 3)
             value_iteration(tiny, tol=1e-3)
             modified_policy_iteration(tiny, k=2, tol=1e-3)
-            dp._BLOCKED_MIN_BYTES = saved
+            policy_iteration(tiny, eval_tol=1e-3)
+            dp_large.COMPILED_MIN_PAIRS = saved
 
         def solve():
             if method == "vi":
@@ -413,18 +415,18 @@ def read_bandwidth(nbytes: int = 2**29, repeat: int = 5) -> float:
     return nbytes / best
 
 
-def large(kind: str, size: int) -> bool:
-    """Whether rlcourse sweeps this problem (4 actions, ``size * size`` states) with its large-MDP sweep."""
-    from rlcourse import dp
+def compiled_here(kind: str, size: int) -> bool:
+    """Whether rlcourse's compiled sweep (with numba) runs on this problem (4 actions)."""
+    from rlcourse import dp_large
 
-    return dp._large_sweeps(size * size, 4)
+    return size * size * 4 >= dp_large.COMPILED_MIN_PAIRS  # a size x size grid or FrozenLake
 
 
 def compiled_sweep() -> str | None:
     """What compiles rlcourse's large-MDP sweep (numba and its version), or None if it is the scipy one."""
-    from rlcourse._kernels import bellman_sweep
+    from rlcourse import dp_large
 
-    if bellman_sweep() is None:
+    if dp_large.compiled_kernels() is None:
         return None
     import numba
 
@@ -502,7 +504,7 @@ def main(argv: list[str] | None = None) -> None:
             kind, size = PROBLEMS[problem]
             small = kind == "frozenlake" or size <= 10  # a dense P of 10^4 states would take 3.2 GB
             packages = ["rlcourse"] + (["rlcourse-dense"] if small else []) + [p for p in PEERS if versions[p]]
-            if compiled and large(kind, size):  # the same solve with the sweep rlcourse has without numba
+            if compiled and compiled_here(kind, size):  # the same solve with the sweep rlcourse has without numba
                 packages.insert(1, "rlcourse-scipy")
             bandwidths.append(copy_bandwidth())
             bandwidth = max(bandwidths)

@@ -1,40 +1,46 @@
 """rlcourse: the Python package of a course on reinforcement learning and optimal control.
 
-Submodules
-----------
-mdp
-    :class:`~rlcourse.mdp.TabularMDP`, finite MDPs as plain arrays.
-dp
-    Dynamic programming: Bellman backup, policy evaluation, value and
-    policy iteration.
-examples
-    Tiny MDPs: ``two_state``, ``russell_norvig_4x3``, ``random_mdp``.
-envs
-    Gymnasium environments: ``GridWorld``, ``Pendulum`` (and its tabular
-    wrapper), ``SimpleWalker``; importing it registers ``rlcourse/GridWorld-v0``,
-    ``rlcourse/Pendulum-v0`` and ``rlcourse/SimpleWalker-v0``.
-plotting
-    Value heat maps with policy arrows, convergence plots, offline animations.
-schedules, policies
-    Step-size and exploration schedules; epsilon-greedy with random tie-break,
-    episode generation, argument checks shared by the learners.
-mc, td, control
-    Monte Carlo and TD(0) prediction; Q-learning, SARSA and ``run_seeds``
-    (many seeds at once, vectorised for tabular environments).
-regression, features, linear_q
-    Least squares, ridge, lasso by ISTA, LMS; features of (s, a) and
-    semi-gradient linear Q-learning.
-nn, dqn
-    A small multilayer perceptron in numpy and deep Q-networks.
-walker_study
-    The learner and the convergence study of the simple-walker paper.
-grading
-    Homework: question bank, in-notebook ``check``, ``rlcourse assign`` and
-    ``rlcourse grade``.
+Read it next to the book: each chapter runs a few functions of one or two modules, and each
+algorithm is one plain function that reads like the lecture (the faster twins some of them
+have are private, and tested to give the same answer; see CONTRIBUTING.md).
 
-``mdp``, ``dp`` and ``examples`` need only numpy and are imported with the
-package; the others are imported on first use (``rlcourse.plotting``,
-``import rlcourse.envs``, ``from rlcourse.control import q_learning``).
+Reading map: chapter, then the module and the functions to open
+----------------------------------------------------------------
+MDPs and dynamic programming
+    :mod:`~rlcourse.mdp` (``TabularMDP``), :mod:`~rlcourse.dp` (``bellman_backup``,
+    ``value_iteration``, ``policy_evaluation_iterative``, ``policy_evaluation_exact``,
+    ``policy_iteration``), :mod:`~rlcourse.policies` (``greedy_policy``, ``policy_chain``,
+    ``proper_policy``).  :mod:`~rlcourse.dp_large` is what ``dp`` hands large sparse MDPs over
+    to: the same numbers, faster; no chapter needs it.
+Monte Carlo; temporal-difference learning
+    :mod:`~rlcourse.mc` (``mc_prediction``, ``mc_policy_evaluation``), :mod:`~rlcourse.td`
+    (``td_update``, ``td0_policy_evaluation``), :mod:`~rlcourse.runs` (``start_run``, the
+    seeding rule of every learner).
+Q-learning; SARSA and Q-learning
+    :mod:`~rlcourse.control` (``q_learning``, ``sarsa``; ``run_seeds`` for many seeds),
+    :mod:`~rlcourse.policies` (``epsilon_greedy``), :mod:`~rlcourse.schedules`.
+Linear regression; feature-based Q-learning
+    :mod:`~rlcourse.regression` (``least_squares``, ``ridge``, ``lasso_ista``, ``lms``),
+    :mod:`~rlcourse.features`, :mod:`~rlcourse.linear_q` (``linear_q_learning``).
+Swinging up a pendulum
+    :mod:`rlcourse.envs.pendulum` (``pendulum_step``, ``Pendulum``, ``discretised_mdp``).
+Neural networks; deep Q-networks
+    :mod:`~rlcourse.nn` (``forward``, ``backward``, ``fit``), :mod:`~rlcourse.dqn`
+    (``td_targets``, ``ReplayMemory``, ``dqn``).
+Learning to walk
+    :mod:`rlcourse.envs.walker` (``SimpleWalker``), :mod:`~rlcourse.walker_study`
+    (``learn_walker``, ``convergence_study``).
+
+The rest: :mod:`~rlcourse.examples` (``two_state``, ``russell_norvig_4x3``, ``random_mdp``,
+``grid_world``), :mod:`~rlcourse.envs` (importing it registers ``rlcourse/GridWorld-v0``,
+``rlcourse/Pendulum-v0`` and ``rlcourse/SimpleWalker-v0``), :mod:`~rlcourse.plotting`, and
+:mod:`~rlcourse.grading` (the homework: question bank, ``check``, ``rlcourse assign`` and
+``rlcourse grade``).
+
+``mdp``, ``dp`` and ``examples`` need only numpy and are imported with the package; the others
+are imported on first use (``rlcourse.plotting``, ``import rlcourse.envs``,
+``from rlcourse.control import q_learning``).  numba is optional (``pip install
+"rlcourse[fast]"``) and imported only when a large sparse MDP is solved.
 """
 
 from __future__ import annotations
@@ -51,6 +57,7 @@ except PackageNotFoundError:  # running from a source tree that is not installed
 
 _LAZY = (
     "control",
+    "dp_large",
     "dqn",
     "envs",
     "features",
@@ -61,6 +68,7 @@ _LAZY = (
     "plotting",
     "policies",
     "regression",
+    "runs",
     "schedules",
     "td",
     "walker_study",

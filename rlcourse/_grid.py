@@ -28,6 +28,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from rlcourse._checks import check_real
+
 ACTIONS: tuple[str, ...] = ("up", "right", "down", "left")
 MOVES: dict[str, tuple[int, int]] = {"up": (0, 1), "right": (1, 0), "down": (0, -1), "left": (-1, 0)}
 
@@ -104,10 +106,8 @@ def grid_model(
     for char in terminals:
         if len(char) != 1 or char in (FREE, START, BLOCKED):
             raise ValueError(f"terminal keys must be single characters other than '.', 'S', '#'; got {char!r}")
-    if not np.isfinite(reward):
-        raise ValueError(f"reward must be finite; got {reward}")
-    if not 0.0 <= noise <= 1.0:
-        raise ValueError(f"noise must be in [0, 1]; got {noise}")
+    reward = check_real(reward, "reward")
+    noise = check_real(noise, "noise", 0, 1)
 
     coords, cells, blocked = [], [], []
     for row in range(1, height + 1):

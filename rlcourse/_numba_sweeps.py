@@ -1,21 +1,23 @@
-"""The compiled Bellman optimality sweep (numba); imported by :mod:`rlcourse._kernels` on first use only.
+"""The compiled kernels of large sparse MDPs (numba, the ``fast`` extra); imported by :mod:`rlcourse.dp_large` on first use only.
 
 :func:`sweep` takes a CSR matrix of shape ``(S * A, S)`` (row ``s * A +
 a``; index arrays as unsigned integers, so that no index is wrapped), the
-constants ``b`` of size ``S * A`` (row order), ``v`` and ``out`` of size
-``S`` and the number of actions.  It writes ``out[s] = max_a (b[s A + a] +
-sum_k data[k] v[indices[k]])`` over the state's rows, the first action
-attaining the max into ``policy`` (of size ``S``, or None: numba compiles
-the two cases separately, and the sweep without the argmax is 8 % faster),
-and returns ``max_s |out[s] - v[s]|``.  A NaN among a state's row values
-makes its value NaN and the returned change NaN (checked once per state,
-through the sum of its row values, which is NaN then; also if the values
-overflow to both infinities, which finite values cannot).
+constants ``b`` of size ``S * A`` (row order), ``gamma``, ``v`` and ``out``
+of size ``S`` and the number of actions.  It writes ``out[s] = max_a
+(b[s A + a] + gamma * sum_k data[k] v[indices[k]])`` over the state's rows,
+the first action attaining the max into ``policy`` (of size ``S``, or None:
+numba compiles the two cases separately, and the sweep without the argmax
+is 8 % faster), and returns ``max_s |out[s] - v[s]|``.  A NaN among a
+state's row values makes its value NaN and the returned change NaN (checked
+once per state, through the sum of its row values, which is NaN then; also
+if the values overflow to both infinities, which finite values cannot).
+:func:`affine` is the same product for one policy, ``out = b + gamma * (M @ x)``.
 
-Each row's sum starts from ``b`` and adds the products in the row's order,
-one rounding each, as scipy's ``csr_matvec`` does: no ``fastmath``, so no
-reassociation and no fused multiply-add, and the values are the same bits
-as :mod:`rlcourse.dp`'s scipy sweep.  Choices measured at 10^6 states
+Each row's sum starts from zero and adds the products in the row's order,
+one rounding each, as scipy's CSR product does; then the sum is multiplied
+by ``gamma`` and ``b`` added: no ``fastmath``, so no reassociation and no
+fused multiply-add, and the values are the same bits as
+:func:`rlcourse.dp.bellman_backup` on the same MDP.  Choices measured at 10^6 states
 (1000 x 1000 grid world, ms per sweep, best of 12 in one process, against
 the previous choice in the same process):
 
@@ -73,9 +75,7 @@ def prefetch(typingctx, array, index):
 
 
 @numba.njit(cache=True, nogil=True, boundscheck=False)
-def sweep(
-    indptr, indices, data, b, v, out, n_actions, policy
-):  # pragma: no cover - compiled; tested through rlcourse.dp
+def sweep(indptr, indices, data, b, gamma, v, out, n_actions, policy):  # pragma: no cover - compiled
     change = 0.0
     nan = False
     k = np.uint64(indptr[0])
@@ -93,7 +93,7 @@ def sweep(
         total = 0.0  # NaN if any of the state's row values is
         for a in range(n_actions):
             end = np.uint64(indptr[r + ONE])
-            acc = b[r]
+            acc = 0.0
             n = end - k
             if n == 3:
                 acc += data[k] * v[np.uint64(indices[k])]
@@ -104,6 +104,7 @@ def sweep(
                     acc += data[k] * v[np.uint64(indices[k])]
                     k += ONE
             k = end
+            acc = b[r] + gamma * acc
             r += ONE
             better = acc > best
             if policy is not None:  # resolved when compiled: one machine code each with and without
@@ -119,3 +120,21 @@ def sweep(
         d = abs(best - v[s])
         change = d if d > change else change
     return np.nan if nan else change
+
+
+@numba.njit(cache=True, nogil=True, boundscheck=False)
+def affine(indptr, indices, data, b, gamma, x, out):  # pragma: no cover - compiled; tested through rlcourse.dp
+    """``out = b + gamma * (M @ x)`` for the CSR matrix ``M`` (the backup of one policy), prefetching as :func:`sweep`."""
+    k = np.uint64(indptr[0])
+    for i in range(out.size):
+        prefetch(data, k + AHEAD_ENTRIES)
+        prefetch(indices, k + AHEAD_ENTRIES)
+        prefetch(indptr, i + AHEAD_STATES)
+        prefetch(b, i + AHEAD_STATES)
+        prefetch(out, i + AHEAD_STATES)
+        end = np.uint64(indptr[i + 1])
+        acc = 0.0
+        while k < end:
+            acc += data[k] * x[np.uint64(indices[k])]
+            k += ONE
+        out[i] = b[i] + gamma * acc

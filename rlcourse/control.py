@@ -29,7 +29,7 @@ time ran out are dead ends.
 **Seeding.**  One generator per run, ``rng = np.random.default_rng(seed)``;
 the environment is reset with ``seed=int(rng.integers(2**32))`` once, at
 the first episode; every random choice of the agent (exploration, ties)
-comes from ``rng`` (see :func:`rlcourse.policies.start_run`).  The same seed
+comes from ``rng`` (see :func:`rlcourse.runs.start_run`).  The same seed
 reproduces a run bit for bit.
 
 **Many seeds.**  :func:`run_seeds` runs a learner over many seeds and
@@ -49,22 +49,16 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import Any
 
 import gymnasium as gym
 import numpy as np
 from gymnasium.wrappers import OrderEnforcing, PassiveEnvChecker, TimeLimit
 from tqdm.auto import tqdm, trange
 
+from rlcourse._checks import check_real, check_snapshots
 from rlcourse._results import frozen_result
-from rlcourse.dp import greedy_policy
-from rlcourse.policies import (
-    check_control_args,
-    check_snapshots,
-    epsilon_greedy,
-    start_run,
-    tabular_sizes,
-)
+from rlcourse.policies import epsilon_greedy, greedy_policy
+from rlcourse.runs import check_control_args, start_run, tabular_sizes
 from rlcourse.schedules import Schedule
 
 __all__ = ["QUANTILE_LEVELS", "LearningResult", "SeedRuns", "q_learning", "run_seeds", "sarsa"]
@@ -127,14 +121,8 @@ def _learning_result(q, n_sa, returns, lengths, snapshots, q_snapshots) -> Learn
     )
 
 
-def _check_q0(q0: Any) -> float:
-    if isinstance(q0, bool) or not isinstance(q0, (int, float, np.integer, np.floating)) or not np.isfinite(q0):
-        raise ValueError(f"q0 must be a finite number; got {q0!r}")
-    return float(q0)
-
-
 def _setup(env, n_episodes, alpha, gamma, epsilon, q0):
-    return (*check_control_args(env, n_episodes, alpha, gamma, epsilon), _check_q0(q0))
+    return (*check_control_args(env, n_episodes, alpha, gamma, epsilon), check_real(q0, "q0"))
 
 
 def q_learning(
@@ -147,7 +135,7 @@ def q_learning(
     seed: int | np.random.Generator,
     q0: float = 0.0,
     snapshots: Sequence[int] = (),
-    progress: bool = True,
+    progress: bool = False,
 ) -> LearningResult:
     r"""Tabular Q-learning (Watkins 1989) with epsilon-greedy exploration.
 
@@ -192,7 +180,7 @@ def q_learning(
         Numbers of completed episodes after which to keep a copy of ``Q``
         (in ``result.q_snapshots``); 0 means the initial table.
     progress : bool
-        Show a progress bar over episodes (pass False in notebooks).
+        Show a progress bar (tqdm) over the episodes.
 
     Returns
     -------
@@ -206,7 +194,7 @@ def q_learning(
     >>> from rlcourse.dp import is_greedy, value_iteration
     >>> from rlcourse.envs import GridWorld
     >>> env = GridWorld()
-    >>> result = q_learning(env, 3000, alpha="1/N", gamma=0.9, epsilon=0.3, seed=0, progress=False)
+    >>> result = q_learning(env, 3000, alpha="1/N", gamma=0.9, epsilon=0.3, seed=0)
     >>> is_greedy(result.policy, value_iteration(env.to_mdp(gamma=0.9)).q, atol=1e-9)
     True
     >>> result.q.shape, int(result.visits.sum()) == result.n_steps
@@ -264,7 +252,7 @@ def sarsa(
     seed: int | np.random.Generator,
     q0: float = 0.0,
     snapshots: Sequence[int] = (),
-    progress: bool = True,
+    progress: bool = False,
 ) -> LearningResult:
     r"""Tabular SARSA (Rummery and Niranjan 1994), on-policy TD control.
 
@@ -287,7 +275,7 @@ def sarsa(
     Examples
     --------
     >>> from rlcourse.envs import GridWorld
-    >>> result = sarsa(GridWorld(), 300, alpha=0.1, gamma=1.0, epsilon=0.1, seed=0, progress=False)
+    >>> result = sarsa(GridWorld(), 300, alpha=0.1, gamma=1.0, epsilon=0.1, seed=0)
     >>> result.episode_returns.shape, bool(result.episode_returns[-100:].mean() > 0.5)
     ((300,), True)
     """
@@ -421,7 +409,7 @@ def run_seeds(
     q0: float = 0.0,
     snapshots: Sequence[int] = (),
     vectorised: bool | None = None,
-    progress: bool = True,
+    progress: bool = False,
 ) -> SeedRuns:
     """Run :func:`q_learning` or :func:`sarsa` over many seeds; mean and spread of the learning curve.
 
@@ -442,7 +430,7 @@ def run_seeds(
         not allow it); False: call ``learner`` once per seed; None (the
         default): vectorise when possible.
     progress : bool
-        Show a progress bar (pass False in notebooks).
+        Show a progress bar (tqdm) over the seeds or, vectorised, the episodes.
 
     Returns
     -------
@@ -488,13 +476,13 @@ def run_seeds(
     Examples
     --------
     >>> runs = run_seeds(q_learning, "FrozenLake-v1", 20, 200, alpha=0.1, gamma=0.99,
-    ...                  epsilon=0.1, progress=False)
+    ...                  epsilon=0.1)
     >>> runs.episode_returns.shape, runs.mean.shape, runs.vectorised
     ((20, 200), (200,), True)
     >>> looped = run_seeds("q_learning", "FrozenLake-v1", [3, 4], 5, alpha=0.1, gamma=0.99,
-    ...                    epsilon=0.1, vectorised=False, progress=False)
+    ...                    epsilon=0.1, vectorised=False)
     >>> bool(np.array_equal(looped.q[1], q_learning("FrozenLake-v1", 5, alpha=0.1, gamma=0.99,
-    ...                     epsilon=0.1, seed=4, progress=False).q))
+    ...                     epsilon=0.1, seed=4).q))
     True
     """
     if isinstance(learner, str):

@@ -52,6 +52,8 @@ import gymnasium as gym
 import numpy as np
 
 from rlcourse import nn
+from rlcourse._checks import as_generator, check_choice, check_count, check_gamma, check_real
+from rlcourse._results import frozen_result, progress_bar
 
 __all__ = [
     "DQNConfig",
@@ -121,27 +123,17 @@ class DQNConfig:
     """Steps over which epsilon falls linearly from ``epsilon_start`` to ``epsilon_end``."""
 
     def __post_init__(self) -> None:
-        def positive_int(name: str, minimum: int = 1) -> None:
-            value = getattr(self, name)
-            if not isinstance(value, (int, np.integer)) or isinstance(value, bool) or value < minimum:
-                raise ValueError(f"DQNConfig.{name} must be an integer >= {minimum}; got {value!r}")
-
         for name in ("total_steps", "replay_capacity", "batch_size", "train_every", "epsilon_decay_steps"):
-            positive_int(name)
-        positive_int("learning_starts", 0)
+            check_count(getattr(self, name), f"DQNConfig.{name}")
+        check_count(self.learning_starts, "DQNConfig.learning_starts", minimum=0)
         if self.target_update is not None:
-            positive_int("target_update")
-        if not 0 <= self.gamma <= 1:
-            raise ValueError(f"DQNConfig.gamma must be in [0, 1]; got {self.gamma!r}")
-        if not (np.isfinite(self.lr) and self.lr > 0):
-            raise ValueError(f"DQNConfig.lr must be a positive number; got {self.lr!r}")
+            check_count(self.target_update, "DQNConfig.target_update")
+        check_gamma(self.gamma, "DQNConfig.gamma")
+        check_real(self.lr, "DQNConfig.lr", 0, low_open=True)
         for name in ("epsilon_start", "epsilon_end"):
-            if not 0 <= getattr(self, name) <= 1:
-                raise ValueError(f"DQNConfig.{name} must be in [0, 1]; got {getattr(self, name)!r}")
-        if self.optimizer not in ("adam", "sgd"):
-            raise ValueError(f"DQNConfig.optimizer must be 'adam' or 'sgd'; got {self.optimizer!r}")
-        if self.loss not in nn.LOSSES:
-            raise ValueError(f"DQNConfig.loss must be 'huber' or 'mse'; got {self.loss!r}")
+            check_real(getattr(self, name), f"DQNConfig.{name}", 0, 1)
+        check_choice(self.optimizer, ("adam", "sgd"), "DQNConfig.optimizer")
+        check_choice(self.loss, nn.LOSSES, "DQNConfig.loss")
         hidden = tuple(self.hidden)
         if any(not isinstance(h, (int, np.integer)) or isinstance(h, bool) or h < 1 for h in hidden):
             raise ValueError(f"DQNConfig.hidden must be positive integers; got {self.hidden!r}")
@@ -228,9 +220,8 @@ class ReplayMemory:
     """
 
     def __init__(self, capacity: int, obs_dim: int) -> None:
-        for name, value in (("capacity", capacity), ("obs_dim", obs_dim)):
-            if not isinstance(value, (int, np.integer)) or isinstance(value, bool) or value < 1:
-                raise ValueError(f"{name} must be a positive integer; got {value!r}")
+        check_count(capacity, "capacity")
+        check_count(obs_dim, "obs_dim")
         self.capacity = int(capacity)
         self._obs = np.zeros((capacity, obs_dim))
         self._actions = np.zeros(capacity, dtype=np.int64)
@@ -258,8 +249,7 @@ class ReplayMemory:
         """``batch_size`` transitions drawn uniformly with replacement (copies)."""
         if self.size == 0:
             raise ValueError("cannot sample from an empty replay memory")
-        if not isinstance(batch_size, (int, np.integer)) or isinstance(batch_size, bool) or batch_size < 1:
-            raise ValueError(f"batch_size must be a positive integer; got {batch_size!r}")
+        check_count(batch_size, "batch_size")
         idx = rng.integers(0, self.size, size=batch_size)
         return Transitions(
             self._obs[idx], self._actions[idx], self._rewards[idx], self._next_obs[idx], self._terminated[idx]
@@ -398,14 +388,6 @@ def _check_obs(obs, obs_dim: int, where: str) -> np.ndarray:
     return obs
 
 
-def _as_generator(seed: np.random.Generator | int) -> np.random.Generator:
-    if isinstance(seed, (int, np.integer)) and not isinstance(seed, bool):
-        return np.random.default_rng(seed)
-    if not isinstance(seed, np.random.Generator):
-        raise TypeError(f"seed must be a numpy.random.Generator or an int; got {seed!r}")
-    return seed
-
-
 # ----------------------------------------------------------------------
 # The algorithm
 # ----------------------------------------------------------------------
@@ -451,7 +433,7 @@ def dqn(
     if not isinstance(config, DQNConfig):
         raise TypeError(f"config must be a DQNConfig; got {config!r}")
     c = config
-    rng = _as_generator(seed)
+    rng = as_generator(seed)
 
     net = nn.init_mlp([obs_dim, *c.hidden, n_actions], hidden="relu", output="identity", rng=rng)
     target_net = net.copy() if c.target_update is not None else None
@@ -466,11 +448,7 @@ def dqn(
     obs = _check_obs(env.reset(seed=int(rng.integers(2**31 - 1)))[0], obs_dim, "reset()")
     ep_return, ep_length = 0.0, 0
 
-    steps = range(c.total_steps)
-    if progress:
-        from tqdm.auto import tqdm
-
-        steps = tqdm(steps, desc="dqn", leave=False)
+    steps = progress_bar(range(c.total_steps), progress, "dqn", leave=False)
     # The DQN chapter prints this loop (inspect.getsource): formatting it would change the chapter's
     # stored output, so it keeps its own layout.
     # fmt: off
@@ -520,18 +498,14 @@ def dqn(
         else:
             obs = next_obs
 
-    def frozen(values, dtype) -> np.ndarray:
-        a = np.array(values, dtype=dtype)
-        a.flags.writeable = False
-        return a
-
-    return DQNResult(
+    return frozen_result(
+        DQNResult,
         net=net,
         target_net=target_net,
-        episode_returns=frozen(returns, float),
-        episode_lengths=frozen(lengths, np.int64),
-        episode_ends=frozen(ends, np.int64),
-        losses=frozen(losses, float),
+        episode_returns=np.array(returns, dtype=float),
+        episode_lengths=np.array(lengths, dtype=np.int64),
+        episode_ends=np.array(ends, dtype=np.int64),
+        losses=np.array(losses, dtype=float),
         steps=c.total_steps,
         config=c,
     )
@@ -568,8 +542,7 @@ def evaluate(
         raise ValueError(
             f"net maps {net.n_inputs} inputs to {net.n_outputs} outputs; the env needs {obs_dim} -> {n_actions}"
         )
-    if not isinstance(episodes, (int, np.integer)) or episodes < 1:
-        raise ValueError(f"episodes must be a positive integer; got {episodes!r}")
+    check_count(episodes, "episodes")
     rng = np.random.default_rng(seed)
     out = np.zeros(episodes)
     for i in range(episodes):

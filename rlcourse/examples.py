@@ -15,6 +15,7 @@ from collections.abc import Iterable, Mapping
 
 import numpy as np
 
+from rlcourse._checks import as_generator, check_count, check_real
 from rlcourse._grid import (
     ACTIONS,
     RUSSELL_NORVIG_LAYOUT,
@@ -204,16 +205,11 @@ def grid_world(
     >>> big.n_states, big.P.nnz   # 3 successors per action, fewer at the edges
     (60000, 719978)
     """
-    for name, value, low in (("n_rows", n_rows, 1), ("n_cols", n_cols, 1)):
-        if isinstance(value, bool) or int(value) != value or value < low:
-            raise ValueError(f"{name} must be a positive integer; got {value!r}")
-    n_rows, n_cols = int(n_rows), int(n_cols)
+    n_rows, n_cols = check_count(n_rows, "n_rows"), check_count(n_cols, "n_cols")
     if n_rows * n_cols < 2:
         raise ValueError("a grid world needs at least two cells")
-    if not np.isfinite(reward):
-        raise ValueError(f"reward must be finite; got {reward}")
-    if not 0.0 <= noise <= 1.0:
-        raise ValueError(f"noise must be in [0, 1]; got {noise}")
+    reward = check_real(reward, "reward")
+    noise = check_real(noise, "noise", 0, 1)
     if terminals is None:
         terminals = {(n_cols, n_rows): 1.0}
         if n_rows >= 2:
@@ -299,10 +295,7 @@ def random_mdp(
     >>> sparse.P.shape, sparse.P.nnz, bool((sparse.P.toarray().reshape(5, 3, 5) == mdp.P).all())
     ((15, 5), 30, True)
     """
-    if isinstance(rng, (int, np.integer)) and not isinstance(rng, bool):
-        rng = np.random.default_rng(rng)
-    if not isinstance(rng, np.random.Generator):
-        raise TypeError(f"rng must be a numpy.random.Generator or an int seed; got {rng!r}")
+    rng = as_generator(rng, "rng")
     if S < 1 or A < 1:
         raise ValueError(f"need S >= 1 and A >= 1; got S={S}, A={A}")
     k = S if n_successors is None else n_successors

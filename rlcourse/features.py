@@ -52,13 +52,13 @@ axis are the same IEEE operations in the same order everywhere.
 
 from __future__ import annotations
 
-import numbers
 from collections.abc import Hashable, Sequence
 from dataclasses import dataclass
 from typing import Any, Literal
 
 import numpy as np
 
+from rlcourse._checks import check_count
 from rlcourse.mdp import TabularMDP
 
 __all__ = [
@@ -217,8 +217,8 @@ def one_hot_features(n_states: int, n_actions: int) -> Features:
     >>> bool(np.array_equal(features.q(w), w.reshape(2, 3)))
     True
     """
-    S = _check_count(n_states, "n_states")
-    A = _check_count(n_actions, "n_actions")
+    S = check_count(n_states, "n_states")
+    A = check_count(n_actions, "n_actions")
     F = np.eye(S * A).reshape(S, A, S * A)
     names = tuple(f"[s={s}, a={a}]" for s in range(S) for a in range(A))
     return Features(F, names)
@@ -256,7 +256,7 @@ def cross_actions(
     [[1.0, 3.0, 0.0, 0.0], [0.0, 0.0, 1.0, 3.0]]
     """
     phi = _as_state_features(phi)
-    A = _check_count(n_actions, "n_actions")
+    A = check_count(n_actions, "n_actions")
     S, k = phi.shape
     names = tuple(f"phi{i}" for i in range(k)) if names is None else tuple(names)
     if len(names) != k:
@@ -495,9 +495,3 @@ def _as_state_features(phi: Any) -> np.ndarray:
     if phi.ndim != 2 or 0 in phi.shape:
         raise ValueError(f"phi must have shape (S, k) with S, k >= 1; got shape {phi.shape}")
     return phi
-
-
-def _check_count(value: Any, name: str) -> int:
-    if isinstance(value, bool) or not isinstance(value, numbers.Integral) or value < 1:
-        raise ValueError(f"{name} must be a positive integer; got {value!r}")
-    return int(value)

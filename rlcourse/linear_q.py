@@ -30,7 +30,7 @@ applies.
 
 Conventions are those of :func:`rlcourse.control.q_learning` (which this
 learner reproduces exactly with :func:`rlcourse.features.one_hot_features`):
-the same seeding (:func:`rlcourse.policies.start_run`), the same
+the same seeding (:func:`rlcourse.runs.start_run`), the same
 epsilon-greedy choice with a random tie-break
 (:func:`rlcourse.policies.epsilon_greedy`) applied to the row
 ``Q_w(s, .)``, the same schedules and visit clocks (``N(s, a)`` for
@@ -58,15 +58,11 @@ import gymnasium as gym
 import numpy as np
 from tqdm.auto import trange
 
+from rlcourse._checks import check_snapshots
 from rlcourse._results import frozen_result
-from rlcourse.dp import greedy_policy
 from rlcourse.features import Features, action_values, check_weights
-from rlcourse.policies import (
-    check_control_args,
-    check_snapshots,
-    epsilon_greedy,
-    start_run,
-)
+from rlcourse.policies import epsilon_greedy, greedy_policy
+from rlcourse.runs import check_control_args, start_run
 from rlcourse.schedules import Schedule
 
 __all__ = ["LinearQResult", "linear_q_learning"]
@@ -131,7 +127,7 @@ def linear_q_learning(
     seed: int | np.random.Generator,
     w0: float | np.ndarray = 0.0,
     snapshots: Sequence[int] = (),
-    progress: bool = True,
+    progress: bool = False,
 ) -> LinearQResult:
     r"""Q-learning with :math:`Q_w(s, a) = w \cdot f(s, a)`: the lecture's feature-based Q-learning.
 
@@ -175,7 +171,7 @@ def linear_q_learning(
         weights (``result.w_snapshots``) and of ``Q`` (``result.q_snapshots``);
         0 means the initial weights.
     progress : bool
-        Show a progress bar over episodes (pass False in notebooks).
+        Show a progress bar (tqdm) over the episodes.
 
     Returns
     -------
@@ -204,7 +200,7 @@ def linear_q_learning(
     >>> env = gym.make("rlcourse/GridWorld-v0")
     >>> features = grid_features(env, pit=(4, 2))
     >>> result = linear_q_learning(env, features, 500, alpha=0.01, gamma=1.0, epsilon=0.2,
-    ...                            seed=0, progress=False)
+    ...                            seed=0)
     >>> result.w.shape, result.q.shape
     ((5,), (11, 4))
     >>> [env.unwrapped.action_labels[a] for a in result.policy[[0, 4, 7, 8, 9]]]

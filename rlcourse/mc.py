@@ -49,16 +49,10 @@ import gymnasium as gym
 import numpy as np
 from tqdm.auto import trange
 
+from rlcourse._checks import check_count, check_gamma
 from rlcourse._results import frozen_result
-from rlcourse.policies import (
-    check_gamma,
-    check_n_episodes,
-    make_env,
-    play_episode,
-    policy_sampler,
-    start_run,
-    tabular_sizes,
-)
+from rlcourse.policies import policy_sampler
+from rlcourse.runs import make_env, play_episode, start_run, tabular_sizes
 from rlcourse.schedules import Schedule, as_schedule
 
 __all__ = [
@@ -328,12 +322,12 @@ def mc_policy_evaluation(
     alpha: float | str | Schedule | None = None,
     v0: float = 0.0,
     seed: int | np.random.Generator,
-    progress: bool = True,
+    progress: bool = False,
 ) -> PredictionResult:
     """Estimate the values of a fixed policy by Monte Carlo, running it in an environment.
 
     Each episode is played to its end (as in
-    :func:`rlcourse.policies.generate_episode`), then every counted visit
+    :func:`rlcourse.runs.generate_episode`), then every counted visit
     (first or every) moves the estimate of its state towards the return
     that followed:
     ``v[s] += alpha_n * (G - v[s])``.  With ``alpha=None`` (the running
@@ -358,9 +352,9 @@ def mc_policy_evaluation(
     v0 : float
         Initial estimate.
     seed : int or numpy.random.Generator
-        Seeds the run as described in :func:`rlcourse.policies.start_run`.
+        Seeds the run as described in :func:`rlcourse.runs.start_run`.
     progress : bool
-        Show a progress bar (pass False in notebooks).
+        Show a progress bar (tqdm) over the episodes.
 
     Returns
     -------
@@ -374,14 +368,14 @@ def mc_policy_evaluation(
     >>> from rlcourse.envs import GridWorld
     >>> env = GridWorld()
     >>> pi = policy_iteration(env.to_mdp()).policy
-    >>> result = mc_policy_evaluation(env, pi, 2000, seed=0, progress=False)
+    >>> result = mc_policy_evaluation(env, pi, 2000, seed=0)
     >>> print(round(result.v[0], 2), result.n_truncated)
     0.7 0
     """
     env = make_env(env)
     S, A = tabular_sizes(env)
     act = policy_sampler(policy, S, A)
-    n_episodes = check_n_episodes(n_episodes)
+    n_episodes = check_count(n_episodes, "n_episodes", minimum=0)
     gamma = check_gamma(gamma)
     step = as_schedule("1/N" if alpha is None else alpha, "alpha", allow_zero=False)
     rng, env_seed = start_run(seed)

@@ -54,6 +54,8 @@ from typing import Any
 
 import numpy as np
 
+from rlcourse._checks import check_gamma, env_name
+
 __all__ = ["PROBABILITY_ATOL", "TabularMDP", "format_label"]
 
 #: Rows of ``P`` (and of stochastic policies) must sum to 1 within this.
@@ -235,7 +237,7 @@ class TabularMDP:
         R = _as_float_array(self.R, "R")
         if R.shape != (S, A):
             raise ValueError(f"R must have shape (S, A) = {(S, A)} to match P; got shape {R.shape}")
-        gamma = _check_gamma(self.gamma, "gamma")
+        gamma = check_gamma(self.gamma)
         if self.terminal is None:
             terminal = np.zeros(S, dtype=bool)
         else:
@@ -573,7 +575,7 @@ class TabularMDP:
         [5, 7, 11, 12, 15]
         """
         base = getattr(env, "unwrapped", env)
-        name = _env_name(env)
+        name = env_name(env)
         table = getattr(base, "P", None)
         if table is None:
             raise TypeError(
@@ -702,23 +704,6 @@ def _without_rows(P: Any, drop: np.ndarray) -> Any:
     out = scipy.sparse.csr_array((P.data[keep], P.indices[keep], indptr), shape=P.shape)
     out.has_canonical_format = True
     return out
-
-
-def _check_gamma(gamma: Any, name: str) -> float:
-    try:
-        value = float(gamma)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be a number in [0, 1]; got {gamma!r}") from None
-    if not np.isfinite(value) or not 0.0 <= value <= 1.0:
-        raise ValueError(f"{name} must be in [0, 1]; got {gamma!r}")
-    return value
-
-
-def _env_name(env: Any) -> str:
-    spec = getattr(env, "spec", None)
-    if spec is not None and getattr(spec, "id", None):
-        return f"environment {spec.id!r}"
-    return f"environment {type(getattr(env, 'unwrapped', env)).__name__}"
 
 
 def _env_labels(env: Any, attr: str, n: int) -> Sequence[Hashable] | None:

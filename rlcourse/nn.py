@@ -70,6 +70,9 @@ from typing import Literal
 
 import numpy as np
 
+from rlcourse._checks import as_generator, check_count
+from rlcourse._results import progress_bar
+
 __all__ = [
     "ACTIVATIONS",
     "LOSSES",
@@ -377,14 +380,6 @@ class MLP:
         return f"MLP(sizes={self.sizes}, activations={self.activations}, n_parameters={self.n_parameters})"
 
 
-def _as_generator(rng: np.random.Generator | int) -> np.random.Generator:
-    if isinstance(rng, (int, np.integer)) and not isinstance(rng, bool):
-        return np.random.default_rng(rng)
-    if not isinstance(rng, np.random.Generator):
-        raise TypeError(f"rng must be a numpy.random.Generator or an int seed; got {rng!r}")
-    return rng
-
-
 def init_mlp(
     sizes: Sequence[int],
     *,
@@ -426,13 +421,12 @@ def init_mlp(
     if len(sizes) < 2:
         raise ValueError(f"sizes needs an input and an output width, e.g. [1, 64, 1]; got {sizes!r}")
     for i, n in enumerate(sizes):
-        if not isinstance(n, (int, np.integer)) or isinstance(n, bool) or n < 1:
-            raise ValueError(f"sizes[{i}] must be a positive integer; got {n!r}")
+        check_count(n, f"sizes[{i}]")
     _check_activation(hidden, "hidden activation")
     _check_activation(output, "output activation")
     if init not in ("auto", "he", "glorot"):
         raise ValueError(f"unknown init {init!r}; choose 'auto', 'he' or 'glorot'")
-    rng = _as_generator(rng)
+    rng = as_generator(rng, "rng")
     L = len(sizes) - 1
     acts = tuple([hidden] * (L - 1) + [output])
     weights, biases = [], []
@@ -811,7 +805,7 @@ def fit(
     rng: np.random.Generator | int,
     state: OptimizerState | None = None,
     eval_every: int | None = None,
-    progress: bool = True,
+    progress: bool = False,
 ) -> FitResult:
     """Train a copy of ``net`` on ``(X, y)`` by mini-batch gradient descent.
 
@@ -855,7 +849,7 @@ def fit(
     >>> X = np.linspace(-1, 1, 20).reshape(-1, 1)
     >>> net = MLP([[[0.0]]], [[0.0]], ["identity"])
     >>> res = fit(net, X, 3 * X - 1, epochs=300, batch_size=20, optimizer=SGD(lr=0.3),
-    ...           rng=0, progress=False)
+    ...           rng=0)
     >>> round(float(res.net.weights[0][0, 0]), 6), round(float(res.net.biases[0][0]), 6)
     (3.0, -1.0)
     >>> res.iterations, res.losses.shape
@@ -868,16 +862,15 @@ def fit(
     N = X.shape[0]
     if N == 0:
         raise ValueError("X has no rows: nothing to fit")
-    if not isinstance(batch_size, (int, np.integer)) or isinstance(batch_size, bool) or batch_size <= 0:
-        raise ValueError(f"batch_size must be a positive integer; got {batch_size!r}")
+    check_count(batch_size, "batch_size")
     if (iterations is None) == (epochs is None):
         raise ValueError("give exactly one of iterations= and epochs=")
     for name, value in (("iterations", iterations), ("epochs", epochs), ("eval_every", eval_every)):
-        if value is not None and (not isinstance(value, (int, np.integer)) or isinstance(value, bool) or value < 1):
-            raise ValueError(f"{name} must be a positive integer; got {value!r}")
+        if value is not None:
+            check_count(value, name)
     optimizer = SGD(lr=1e-3) if optimizer is None else optimizer
     loss_fn = _loss_fn(loss)
-    rng = _as_generator(rng)
+    rng = as_generator(rng, "rng")
     net = net.copy()
     state = init_optimizer(optimizer, net) if state is None else state.copy()
 
@@ -902,10 +895,7 @@ def fit(
         eval_steps.append(step)
         eval_losses.append(loss_fn(forward(net, X)[0], y)[0])
 
-    if progress:
-        from tqdm.auto import tqdm
-
-        batches = tqdm(batches, total=total, desc="fit", leave=False)
+    batches = progress_bar(batches, progress, "fit", total=total, leave=False)
     with np.errstate(over="ignore", invalid="ignore"):  # divergence is detected and reported below
         for t, idx in enumerate(batches):
             if eval_every and t % eval_every == 0:

@@ -1,24 +1,21 @@
-r"""Acting in tabular Gymnasium environments: greedy and epsilon-greedy choices, episodes, seeding.
+r"""Policies: what to do in each state, given action values or a model.
 
-The pieces that the model-free learners (:mod:`rlcourse.mc`,
-:mod:`rlcourse.td`, :mod:`rlcourse.control`) share:
+A policy is deterministic, an integer array of shape ``(S,)`` holding one action index
+per state, or stochastic, an array of shape ``(S, A)`` whose rows are probability
+distributions over actions (:func:`policy_matrix` turns either into the second form).
 
-* :func:`greedy_action` and :func:`epsilon_greedy`, the action choices, with
-  the **tie-break** documented: among actions of exactly equal value, one is
-  drawn uniformly at random from the run's generator (so a table of zeros
-  does not always pick action 0, which would make the agent walk into the
-  same wall for ever); :func:`epsilon_greedy_probabilities` gives the
-  resulting action probabilities;
-* :func:`tabular_sizes`, which checks that an environment has ``Discrete``
-  observation and action spaces;
-* :func:`start_run`, the **seeding rule** of every learner: one
-  ``numpy.random.Generator`` per run, ``rng = np.random.default_rng(seed)``;
-  the environment is reset once with ``env.reset(seed=int(rng.integers(2**32)))``
-  at the start of the run (later episodes call ``env.reset()`` and continue
-  the environment's own generator); every random choice of the agent is
-  drawn from ``rng``.  The same seed therefore reproduces a run bit for bit;
-* :func:`generate_episode`, one episode of a fixed policy as ``(state,
-  reward)`` pairs, the form of the lecture's trials.
+* :func:`greedy_policy`, :math:`\pi(s) = \arg\max_a q(s, a)` for a whole table, with
+  ties up to rounding broken to the lowest index (the same on every machine), and
+  :func:`optimal_actions` / :func:`is_greedy`, the tie-aware comparisons;
+* :func:`greedy_action` and :func:`epsilon_greedy`, the action choices of the
+  learners, with the **tie-break** documented: among actions of exactly equal value,
+  one is drawn uniformly at random from the run's generator (so a table of zeros does
+  not always pick action 0, which would make the agent walk into the same wall for
+  ever); :func:`epsilon_greedy_probabilities` gives the resulting action
+  probabilities, and :func:`policy_sampler` draws from any policy;
+* :func:`policy_chain`, the Markov chain :math:`P_\pi, r_\pi` a policy makes of an MDP,
+  and, for ``gamma == 1``, :func:`improper_states` and :func:`proper_policy`: a policy
+  must reach a terminal state with probability 1 for its values to be finite.
 
 Epsilon-greedy, in both lectures' words: with probability ``epsilon`` a
 random action (uniform over **all** ``A`` actions, the greedy one
@@ -27,34 +24,141 @@ notation (Tseng) and ``argmin_u Q(x, u)`` of the costs in the cost notation
 (Righetti; the package stores rewards ``R = -g``, so it always takes the
 argmax).  The greedy action is therefore taken with probability
 ``1 - epsilon + epsilon / A`` when it is unique.
+
+:mod:`rlcourse.dp` imports the functions of the first and third items, so that
+``from rlcourse.dp import greedy_policy, policy_chain`` works as well.
 """
 
 from __future__ import annotations
 
 from typing import Any
 
-import gymnasium as gym
 import numpy as np
-from gymnasium import spaces
 
-from rlcourse.dp import _policy_matrix
-from rlcourse.mdp import _env_name
-from rlcourse.schedules import Schedule, as_schedule
+from rlcourse import dp_large
+from rlcourse.mdp import PROBABILITY_ATOL, TabularMDP, format_label
 
 __all__ = [
-    "check_control_args",
-    "check_gamma",
-    "check_n_episodes",
+    "TIE_RTOL",
     "epsilon_greedy",
     "epsilon_greedy_probabilities",
-    "generate_episode",
     "greedy_action",
-    "make_env",
-    "play_episode",
+    "greedy_policy",
+    "improper_states",
+    "is_greedy",
+    "optimal_actions",
+    "policy_chain",
+    "policy_matrix",
     "policy_sampler",
-    "start_run",
-    "tabular_sizes",
+    "proper_policy",
+    "require_proper",
 ]
+
+
+# ----------------------------------------------------------------------
+# Greedy policies of a table of action values
+# ----------------------------------------------------------------------
+
+
+#: Ties of :func:`greedy_policy`: actions whose values are within this much of the best, times
+#: ``max(1, largest |best value|)``, count as tied.  Values that are equal in exact arithmetic come
+#: out of a BLAS product or a sum a few ulps apart, in an order that depends on the CPU (its SIMD
+#: width, FMA and BLAS kernel); an exact-tie rule would then pick a different action on another machine.
+TIE_RTOL = 1e-12
+
+
+def greedy_policy(q: np.ndarray, *, rtol: float = TIE_RTOL) -> np.ndarray:
+    """The greedy policy :math:`\\pi(s) = \\arg\\max_a q(s, a)`, the same on every machine.
+
+    Ties are broken deterministically in favour of the **lowest action
+    index**, and values within ``rtol * max(1, max_s |max_a q(s, a)|)`` of a state's best
+    count as tied: two actions whose values are equal in exact arithmetic
+    differ by rounding only, and which of them rounds higher depends on the
+    CPU.  Use :func:`optimal_actions` to compare policies up to a looser
+    tolerance.
+
+    Parameters
+    ----------
+    q : array_like, shape (S, A)
+    rtol : float
+        Relative tie tolerance (default :data:`TIE_RTOL`); 0 for exact ties only.
+
+    Returns
+    -------
+    policy : ndarray of int, shape (S,)
+
+    Examples
+    --------
+    >>> greedy_policy([[1.0, 2.0, 2.0], [3.0, 3.0, 0.0]]).tolist()
+    [1, 0]
+    >>> greedy_policy([[0.3, 0.1 + 0.2]]).tolist()   # 0.30000000000000004: a tie up to rounding
+    [0]
+    >>> greedy_policy([[0.3, 0.1 + 0.2]], rtol=0).tolist()
+    [1]
+    """
+    q = _check_q(q)
+    if not (isinstance(rtol, (int, float, np.floating)) and 0 <= rtol < 1):
+        raise ValueError(f"rtol must be a number in [0, 1); got {rtol!r}")
+    best = q.max(axis=1, keepdims=True)
+    if rtol == 0 or q.size == 0:
+        return np.argmax(q, axis=1)
+    finite = np.abs(best[np.isfinite(best)])
+    scale = max(1.0, float(finite.max(initial=0.0)))
+    return np.argmax(q >= best - rtol * scale, axis=1)
+
+
+def optimal_actions(q: np.ndarray, *, atol: float = 1e-8) -> np.ndarray:
+    """All actions within ``atol`` of the best one, per state.
+
+    Parameters
+    ----------
+    q : array_like, shape (S, A)
+    atol : float
+        Absolute tolerance: ``a`` is optimal in ``s`` when
+        ``q[s, a] >= max_b q[s, b] - atol``.
+
+    Returns
+    -------
+    mask : ndarray of bool, shape (S, A)
+
+    Examples
+    --------
+    >>> optimal_actions([[1.0, 2.0, 2.0 - 1e-12], [3.0, 0.0, 0.0]]).tolist()
+    [[False, True, True], [True, False, False]]
+    """
+    q = _check_q(q)
+    return q >= q.max(axis=1, keepdims=True) - atol
+
+
+def is_greedy(policy: np.ndarray, q: np.ndarray, *, atol: float = 1e-8) -> bool:
+    """Whether ``policy`` only ever takes optimal actions (tie-aware).
+
+    Parameters
+    ----------
+    policy : array_like, shape (S,) of int or (S, A) of probabilities
+    q : array_like, shape (S, A)
+        Action values, or directly a boolean mask such as the output of
+        :func:`optimal_actions`.
+    atol : float
+        Tolerance passed to :func:`optimal_actions` when ``q`` is not a mask.
+
+    Examples
+    --------
+    >>> q = [[1.0, 2.0, 2.0], [3.0, 0.0, 0.0]]
+    >>> is_greedy([2, 0], q), is_greedy([0, 0], q)
+    (True, False)
+    >>> is_greedy([[0.0, 0.5, 0.5], [1.0, 0.0, 0.0]], q)
+    True
+    """
+    q = np.asarray(q)
+    mask = q if q.dtype == bool else optimal_actions(q, atol=atol)
+    pi = policy_matrix(policy, *mask.shape)
+    return not bool(((pi > 0) & ~mask).any())
+
+
+# ----------------------------------------------------------------------
+# The action choices of the learners
+# ----------------------------------------------------------------------
 
 
 def greedy_action(q_row: np.ndarray | list[float], rng: np.random.Generator) -> int:
@@ -140,132 +244,28 @@ def epsilon_greedy_probabilities(q: np.ndarray, epsilon: float) -> np.ndarray:
 
 
 # ----------------------------------------------------------------------
-# Environments, checks and seeding
+# A policy as a matrix, a sampler, a Markov chain
 # ----------------------------------------------------------------------
 
 
-def make_env(env: gym.Env | str, **kwargs: Any) -> gym.Env:
-    """``env`` itself, or ``gymnasium.make(env, **kwargs)`` for an id string.
+def policy_matrix(policy: np.ndarray, S: int, A: int, labels: tuple | None = None) -> np.ndarray:
+    """The ``(S, A)`` matrix of action probabilities :math:`\\pi(a \\mid s)` of a policy, checked.
 
-    Ids of the package (``"rlcourse/GridWorld-v0"``) are registered on the way.
-    """
-    if isinstance(env, str):
-        if env.startswith("rlcourse/"):
-            import rlcourse.envs  # noqa: F401  (registers the ids)
-        return gym.make(env, **kwargs)
-    if kwargs:
-        raise TypeError(f"environment keyword arguments {sorted(kwargs)} need an id string, not an environment")
-    if not isinstance(env, gym.Env):
-        raise TypeError(f"env must be a gymnasium.Env or an environment id; got {env!r}")
-    return env
-
-
-def tabular_sizes(env: gym.Env) -> tuple[int, int]:
-    """Number of states and actions ``(S, A)`` of an environment with ``Discrete`` spaces.
-
-    Raises
-    ------
-    TypeError
-        If the observation space or the action space is not ``Discrete``
-        (a continuous ``Box`` observation, a ``MultiDiscrete`` action, ...):
-        a table ``Q[s, a]`` needs finitely many states and integer actions.
-    ValueError
-        If a ``Discrete`` space does not start at 0.
+    A deterministic policy (one action index per state) becomes its one-hot matrix; a
+    stochastic one is checked (probabilities that sum to 1 in every state) and returned.
+    Errors name the state, by its label if ``labels`` are given.
 
     Examples
     --------
-    >>> tabular_sizes(gym.make("FrozenLake-v1", map_name="8x8"))
-    (64, 4)
-    >>> tabular_sizes(gym.make("Pendulum-v1"))
-    Traceback (most recent call last):
-    ...
-    TypeError: env.observation_space must be Discrete (states numbered 0..S-1) for a tabular method; ...Box(...)
+    >>> policy_matrix([1, 0], 2, 2).tolist()
+    [[0.0, 1.0], [1.0, 0.0]]
     """
-    for what, space in (("observation_space", env.observation_space), ("action_space", env.action_space)):
-        things = "states" if what == "observation_space" else "integer actions"
-        letter = "S" if what == "observation_space" else "A"
-        if not isinstance(space, spaces.Discrete):
-            raise TypeError(
-                f"env.{what} must be Discrete ({things} numbered 0..{letter}-1) for a tabular method; "
-                f"{_env_name(env)} has {space}"
-            )
-        if int(space.start) != 0:
-            raise ValueError(f"env.{what} must start at 0; {_env_name(env)} has {space}")
-    return int(env.observation_space.n), int(env.action_space.n)
-
-
-def start_run(seed: int | np.random.Generator) -> tuple[np.random.Generator, int]:
-    """The run's generator and the seed for its first ``env.reset``.
-
-    ``rng = np.random.default_rng(seed)`` (a Generator passed in is used
-    as it is), then ``env_seed = int(rng.integers(2**32))``: the first draw
-    of the run seeds the environment, every later draw is the agent's.
-
-    Examples
-    --------
-    >>> rng, env_seed = start_run(0)
-    >>> env_seed == int(np.random.default_rng(0).integers(2**32))
-    True
-    """
-    if isinstance(seed, np.random.Generator):
-        rng = seed
-    elif isinstance(seed, (int, np.integer)) and not isinstance(seed, bool) and seed >= 0:
-        rng = np.random.default_rng(int(seed))
-    else:
-        raise TypeError(f"seed must be a non-negative int or a numpy.random.Generator; got {seed!r}")
-    return rng, int(rng.integers(2**32))
-
-
-def check_n_episodes(n_episodes: Any) -> int:
-    """``n_episodes`` as an int, or a ValueError naming it."""
-    if isinstance(n_episodes, bool) or not isinstance(n_episodes, (int, np.integer)):
-        raise TypeError(f"n_episodes must be a non-negative integer; got {n_episodes!r}")
-    if n_episodes < 0:
-        raise ValueError(f"n_episodes must be a non-negative integer; got {n_episodes}")
-    return int(n_episodes)
-
-
-def check_control_args(
-    env: Any, n_episodes: Any, alpha: Any, gamma: Any, epsilon: Any
-) -> tuple[gym.Env, int, int, int, Schedule, float, Schedule]:
-    """The arguments every epsilon-greedy control learner takes, checked.
-
-    Returns ``(env, S, A, n_episodes, alpha, gamma, epsilon)``: the env made
-    (:func:`make_env`), its sizes (:func:`tabular_sizes`), and the step size
-    (never 0) and exploration rate (0 allowed) as schedules.
-    """
-    env = make_env(env)
-    S, A = tabular_sizes(env)
-    return (
-        env,
-        S,
-        A,
-        check_n_episodes(n_episodes),
-        as_schedule(alpha, "alpha", allow_zero=False),
-        check_gamma(gamma),
-        as_schedule(epsilon, "epsilon", allow_zero=True),
-    )
-
-
-def check_snapshots(snapshots: Any, n_episodes: int) -> tuple[int, ...]:
-    """Episode counts after which a learner copies its estimate, sorted and checked against ``n_episodes``."""
-    try:
-        episodes = sorted({int(k) for k in snapshots})
-    except (TypeError, ValueError):
-        raise TypeError(f"snapshots must be a sequence of episode counts; got {snapshots!r}") from None
-    bad = [k for k in episodes if not 0 <= k <= n_episodes]
-    if bad:
-        raise ValueError(f"snapshots must be episode counts in 0..n_episodes = {n_episodes}; got {bad}")
-    return tuple(episodes)
-
-
-def check_gamma(gamma: Any) -> float:
-    """``gamma`` as a float in ``[0, 1]``, or a ValueError naming it."""
-    if isinstance(gamma, bool) or not isinstance(gamma, (int, float, np.integer, np.floating)):
-        raise TypeError(f"gamma must be a number in [0, 1]; got {gamma!r}")
-    if not 0.0 <= float(gamma) <= 1.0:
-        raise ValueError(f"gamma must be in [0, 1]; got {gamma!r}")
-    return float(gamma)
+    pi = _check_policy(policy, S, A, labels)
+    if pi.ndim == 1:
+        matrix = np.zeros((S, A))
+        matrix[np.arange(S), pi] = 1.0
+        return matrix
+    return pi
 
 
 def policy_sampler(policy: Any, S: int, A: int):
@@ -275,7 +275,7 @@ def policy_sampler(policy: Any, S: int, A: int):
     ``rng.random()`` per action (inverse transform on the row's cumulative sum).
     """
     pi = np.asarray(policy)
-    matrix = _policy_matrix(pi, S, A)  # validates, naming the bad state
+    matrix = policy_matrix(pi, S, A)  # validates, naming the bad state
     if pi.ndim == 1:
         actions = pi.astype(int).tolist()
         return lambda s, rng: actions[s]
@@ -288,62 +288,241 @@ def policy_sampler(policy: Any, S: int, A: int):
     return sample
 
 
-def generate_episode(
-    env: gym.Env,
-    policy: Any,
-    rng: np.random.Generator,
-    *,
-    seed: int | None = None,
-) -> tuple[list[tuple[int, float]], bool]:
-    """Run one episode of a fixed policy; return its ``(state, reward)`` pairs.
+def policy_chain(mdp: TabularMDP, policy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    r"""The Markov chain of a policy: :math:`P_\pi` and :math:`r_\pi`.
 
-    The pairs are in the form of the lecture's trials,
-    ``(1,1) -.04 -> (1,2) -.04 -> ... -> (4,3) +1``: each state with the
-    reward of the step taken from it (with :class:`rlcourse.envs.GridWorld`
-    that is ``R(s)``, and the last pair is the terminal state with its exit
-    reward).
+    .. math::
+
+        P_\pi(s, s') = \sum_a \pi(a \mid s)\, P_{\text{cont}}(s, a, s'), \qquad
+        r_\pi(s) = \sum_a \pi(a \mid s)\, R(s, a).
+
+    ``P_pi`` uses the continuation array, so its rows for terminal states
+    are zero (the lecture's matrix ``A`` with ``g_bar = -r_pi``).
 
     Parameters
     ----------
-    env : gymnasium.Env
-        With ``Discrete`` spaces.
+    mdp : TabularMDP
     policy : array_like, shape (S,) of int or (S, A) of probabilities
-    rng : numpy.random.Generator
-        Draws the actions of a stochastic policy.
-    seed : int, optional
-        Passed to ``env.reset``.
 
     Returns
     -------
-    pairs : list of (int, float)
-    terminated : bool
-        True if the episode reached a terminal state, False if it was
-        truncated (by a time limit).
+    P_pi : ndarray, shape (S, S), or scipy.sparse.csr_array for a sparse MDP
+    r_pi : ndarray, shape (S,)
 
     Examples
     --------
-    >>> from rlcourse.envs import GridWorld
-    >>> env = GridWorld(noise=0.0)
-    >>> up, right = 0, 1
-    >>> policy = [up, right, right, up, up, up, up, right, right, right, up]
-    >>> pairs, terminated = generate_episode(env, policy, np.random.default_rng(0), seed=0)
-    >>> [(env.state_labels[s], r) for s, r in pairs][-2:], terminated
-    ([((3, 3), -0.04), ((4, 3), 1.0)], True)
+    >>> from rlcourse.examples import two_state
+    >>> P_pi, r_pi = policy_chain(two_state(), [1, 0])   # A: move, B: stay
+    >>> P_pi.tolist(), r_pi.tolist()
+    ([[0.0, 1.0], [0.0, 1.0]], [-1.0, 1.0])
+    >>> P_pi, r_pi = policy_chain(two_state().to_sparse(), [1, 0])
+    >>> type(P_pi).__name__, P_pi.toarray().tolist()
+    ('csr_array', [[0.0, 1.0], [0.0, 1.0]])
     """
-    S, A = tabular_sizes(env)
-    return play_episode(env, policy_sampler(policy, S, A), rng, seed=seed)
+    if not mdp.is_sparse:
+        pi = policy_matrix(policy, mdp.n_states, mdp.n_actions, mdp.state_labels)
+        P_pi = np.einsum("sa,sat->st", pi, mdp.P_cont)
+        r_pi = np.einsum("sa,sa->s", pi, mdp.R)
+        return P_pi, r_pi
+    import scipy.sparse
+
+    S, A = mdp.n_states, mdp.n_actions
+    pi = _check_policy(policy, S, A, mdp.state_labels)
+    if pi.ndim == 1:  # gather one row per state: rows s * A + pi[s]
+        P_pi = mdp.P_cont[np.arange(S) * A + pi]
+        r_pi = mdp.R[np.arange(S), pi]
+    else:  # P_pi = M @ P_cont with M[s, s * A + a] = pi[s, a]
+        M = scipy.sparse.csr_array((pi.ravel(), np.arange(S * A), np.arange(0, S * A + 1, A)), shape=(S, S * A))
+        P_pi = (M @ mdp.P_cont).tocsr()
+        P_pi.eliminate_zeros()
+        r_pi = np.einsum("sa,sa->s", pi, mdp.R)
+    P_pi.sum_duplicates()
+    return P_pi, r_pi
 
 
-def play_episode(
-    env: gym.Env, act, rng: np.random.Generator, *, seed: int | None = None
-) -> tuple[list[tuple[int, float]], bool]:
-    """:func:`generate_episode` with the policy given as a function ``act(s, rng) -> a``."""
-    s, _ = env.reset(seed=seed)
-    s = int(s)
-    pairs = []
+def improper_states(mdp: TabularMDP, policy: np.ndarray) -> np.ndarray:
+    """States from which ``policy`` does not reach a terminal state with probability 1.
+
+    A state ``s`` is *proper* under the policy when every state that can
+    be reached from ``s`` (on the support of :math:`P_\\pi`) can itself
+    reach a terminal state: in a finite chain, a terminal state is then
+    reached with probability 1.  With ``gamma == 1`` the value of an
+    improper state is not determined by the Bellman equation (it is
+    infinite unless the rewards on its cycles are zero), so the
+    evaluators refuse it.
+
+    Parameters
+    ----------
+    mdp : TabularMDP
+    policy : array_like, shape (S,) of int or (S, A) of probabilities
+
+    Returns
+    -------
+    ndarray of int
+        Indices of the improper states, in increasing order.
+
+    Examples
+    --------
+    In the 4x3 world without noise, always going "right" ends the bottom
+    row pushing against the wall at (4,1), and (1,2) pushing against the
+    blocked cell; only the top row and (3,2) get out:
+
+    >>> from rlcourse.examples import russell_norvig_4x3
+    >>> mdp = russell_norvig_4x3(noise=0.0)
+    >>> right = np.full(mdp.n_states, 1)
+    >>> [mdp.state_labels[s] for s in improper_states(mdp, right)]
+    [(1, 1), (2, 1), (3, 1), (4, 1), (1, 2)]
+
+    With the usual noise every state can slip towards an exit, so the
+    same policy is proper:
+
+    >>> improper_states(russell_norvig_4x3(), right).tolist()
+    []
+    """
+    P_pi, _ = policy_chain(mdp, policy)
+    return np.flatnonzero(_improper_mask(P_pi, mdp.terminal))
+
+
+def proper_policy(mdp: TabularMDP) -> np.ndarray:
+    """A deterministic policy that reaches a terminal state with probability 1.
+
+    Let ``d(s)`` be the graph distance from ``s`` to the nearest terminal
+    state, counting a step ``s -> s'`` when some action moves there with
+    positive probability.  In every non-terminal state the policy takes
+    the lowest-index action that has a positive probability of reaching a
+    state with smaller ``d``; in terminal states it takes action 0.  From
+    every state, the policy then reaches a terminal state within
+    ``max d`` steps with probability at least ``p_min ** max d > 0``, so it
+    reaches one eventually with probability 1.  This is the starting point of
+    :func:`policy_iteration` when ``gamma == 1``.
+
+    Raises
+    ------
+    ValueError
+        Listing the states from which no terminal state can be reached.
+
+    Examples
+    --------
+    The 4x3 world without noise; each state heads for the nearest exit:
+
+    >>> from rlcourse.examples import russell_norvig_4x3
+    >>> mdp = russell_norvig_4x3(noise=0.0)
+    >>> pi = proper_policy(mdp)
+    >>> [(mdp.state_labels[s], mdp.action_labels[pi[s]]) for s in range(4)]
+    [((1, 1), 'right'), ((2, 1), 'right'), ((3, 1), 'up'), ((4, 1), 'up')]
+    >>> improper_states(mdp, pi).tolist()
+    []
+    """
+    if mdp.is_sparse:
+        d, closer = dp_large.terminal_distances(mdp)  # one breadth-first search of scipy
+    else:
+        support = mdp.P_cont > 0  # (S, A, S)
+        step = support.any(axis=1)  # (S, S): some action can move s -> s'
+        d = np.where(mdp.terminal, 0.0, np.inf)
+        frontier, k = mdp.terminal.copy(), 0
+        while frontier.any():
+            k += 1
+            frontier = np.isinf(d) & step[:, frontier].any(axis=1)
+            d[frontier] = k
+        closer = (support & (d[None, None, :] < d[:, None, None])).any(axis=2)  # (S, A)
+    stuck = np.flatnonzero(np.isinf(d))
+    if stuck.size:
+        raise ValueError(
+            f"no policy reaches a terminal state from {_state_list(mdp, stuck)}: there is no path to a terminal state"
+        )
+    return np.argmax(closer, axis=1)
+
+
+def require_proper(mdp: TabularMDP, P_pi: Any) -> None:
+    """With ``gamma == 1``, a ValueError naming the states from which the chain ``P_pi`` does not reach a terminal state."""
+    if mdp.gamma < 1:
+        return
+    bad = np.flatnonzero(_improper_mask(P_pi, mdp.terminal))
+    if bad.size:
+        raise ValueError(
+            f"with gamma = 1 the policy does not reach a terminal state with probability 1 from "
+            f"{_state_list(mdp, bad)}; their values are not determined by the Bellman equation "
+            "(unbounded unless the rewards on their cycles are zero). "
+            "Use a proper policy or gamma < 1."
+        )
+
+
+# ----------------------------------------------------------------------
+# Helpers
+# ----------------------------------------------------------------------
+
+
+def _check_policy(policy, S: int, A: int, labels: tuple | None = None) -> np.ndarray:
+    """Validate a policy: integer actions of shape (S,) or a float (S, A) matrix of probabilities."""
+    labels = tuple(range(S)) if labels is None else labels
+    pi = np.asarray(policy)
+    if pi.ndim == 1:
+        if pi.shape != (S,):
+            raise ValueError(f"a deterministic policy must have shape (S,) = ({S},); got shape {pi.shape}")
+        if pi.dtype.kind not in "iu":
+            raise ValueError(f"a deterministic policy must hold integer action indices; got dtype {pi.dtype}")
+        bad = np.flatnonzero((pi < 0) | (pi >= A))
+        if bad.size:
+            s = bad[0]
+            raise ValueError(f"policy[s={format_label(labels[s])}] = {pi[s]} is not an action index in 0..{A - 1}")
+        return pi.astype(np.intp, copy=False)
+    if pi.ndim == 2:
+        if pi.shape != (S, A):
+            raise ValueError(f"a stochastic policy must have shape (S, A) = {(S, A)}; got shape {pi.shape}")
+        pi = pi.astype(np.float64)
+        bad = np.argwhere(~np.isfinite(pi) | (pi < 0))
+        if bad.size:
+            s, a = bad[0]
+            raise ValueError(f"policy[s={format_label(labels[s])}, a={a}] = {pi[s, a]} is not a probability")
+        sums = pi.sum(axis=1)
+        bad = np.flatnonzero(np.abs(sums - 1.0) > PROBABILITY_ATOL)
+        if bad.size:
+            s = bad[0]
+            raise ValueError(
+                f"policy[s={format_label(labels[s])}] sums to {sums[s]:.10g}, not 1 (tolerance {PROBABILITY_ATOL:g})"
+            )
+        return pi
+    raise ValueError(f"a policy must have shape (S,) (action indices) or (S, A) (probabilities); got shape {pi.shape}")
+
+
+def _check_q(q) -> np.ndarray:
+    q = np.asarray(q, dtype=np.float64)
+    if q.ndim != 2 or q.shape[1] == 0:
+        raise ValueError(f"q must have shape (S, A); got shape {q.shape}")
+    return q
+
+
+def _improper_mask(P_pi: Any, terminal: np.ndarray) -> np.ndarray:
+    """Mask of the states that can reach a state from which no terminal state is reachable."""
+    return _reaches(P_pi, ~_reaches(P_pi, terminal))
+
+
+def _reaches(P_pi: Any, targets: np.ndarray) -> np.ndarray:
+    """States from which some target is reachable on the support of ``P_pi``."""
+    if not isinstance(P_pi, np.ndarray):
+        return dp_large.reaches(P_pi, targets)  # one breadth-first search of scipy
+    step = P_pi > 0
+    reach = targets.copy()
     while True:
-        s_next, r, terminated, truncated, _ = env.step(act(s, rng))
-        pairs.append((s, float(r)))
-        if terminated or truncated:
-            return pairs, bool(terminated)
-        s = int(s_next)
+        grown = reach | step[:, reach].any(axis=1)
+        if (grown == reach).all():
+            return reach
+        reach = grown
+
+
+def _state_list(mdp: TabularMDP, states: np.ndarray, limit: int = 25) -> str:
+    names = [format_label(mdp.state_labels[s]) for s in states[:limit]]
+    more = f" and {states.size - limit} more" if states.size > limit else ""
+    word = "state" if states.size == 1 else f"{states.size} states"
+    return f"{word} " + ", ".join(names) + more
+
+
+def __getattr__(name: str) -> Any:
+    # The TD chapter imports start_run from here, where it used to live; it is in rlcourse.runs
+    # now (with gymnasium, which this module does not import).  Remove when the chapter imports it
+    # from rlcourse.runs.
+    if name == "start_run":
+        from rlcourse.runs import start_run
+
+        return start_run
+    raise AttributeError(f"module 'rlcourse.policies' has no attribute {name!r}")

@@ -36,7 +36,6 @@ the objective at every iterate.
 
 from __future__ import annotations
 
-import numbers
 import warnings
 from dataclasses import dataclass
 from typing import Any, Literal
@@ -45,8 +44,8 @@ import numpy as np
 import scipy.linalg
 import scipy.linalg.lapack
 
-from rlcourse._results import frozen_result
-from rlcourse.dp import ConvergenceWarning
+from rlcourse._checks import as_generator, check_count, check_real
+from rlcourse._results import ConvergenceWarning, frozen_result
 
 __all__ = [
     "COVERAGE_TERMS",
@@ -128,7 +127,7 @@ def polynomial_features(x: Any, degree: int) -> np.ndarray:
     [[1.0, 1.0, 1.0], [1.0, 2.0, 4.0], [1.0, 3.0, 9.0]]
     """
     x = _as_vector(x, "x")
-    degree = _check_int(degree, "degree", minimum=0)
+    degree = check_count(degree, "degree", minimum=0)
     return np.vander(x, degree + 1, increasing=True)
 
 
@@ -284,7 +283,7 @@ def ridge(X: Any, y: Any, lam: float) -> np.ndarray:
     [2.0]
     """
     X, y = _check_data(X, y)
-    lam = _check_lam(lam)
+    lam = check_real(lam, "lam", 0)
     A = X.T @ X + lam * np.eye(X.shape[1])
     return _spd_solve(
         A,
@@ -317,7 +316,7 @@ def soft_threshold(z: Any, threshold: float) -> np.ndarray:
     [-2.0, 0.0, 0.0, 0.0, 2.0]
     """
     z = np.asarray(z, dtype=float)
-    threshold = _check_lam(threshold, "threshold")
+    threshold = check_real(threshold, "threshold", 0)
     return np.sign(z) * np.maximum(np.abs(z) - threshold, 0.0)
 
 
@@ -331,7 +330,7 @@ def lasso_objective(X: Any, y: Any, w: Any, lam: float) -> float:
     """
     X, y = _check_data(X, y)
     w = _check_weights(w, X.shape[1], "w")
-    lam = _check_lam(lam)
+    lam = check_real(lam, "lam", 0)
     r = X @ w - y
     return float(r @ r + lam * np.abs(w).sum())
 
@@ -389,7 +388,7 @@ def lasso_optimality_violation(X: Any, y: Any, w: Any, lam: float) -> np.ndarray
     """
     X, y = _check_data(X, y)
     w = _check_weights(w, X.shape[1], "w")
-    lam = _check_lam(lam)
+    lam = check_real(lam, "lam", 0)
     return _violation(w, 2.0 * X.T @ (X @ w - y), lam)
 
 
@@ -495,7 +494,7 @@ def lasso_ista(
     [10.04, 3.54]
     """
     X, y = _check_data(X, y)
-    lam = _check_lam(lam)
+    lam = check_real(lam, "lam", 0)
     return _proximal_gradient(X, y, lam, step, tol, max_iter, w0, "lasso_ista")
 
 
@@ -565,9 +564,9 @@ def _proximal_gradient(
         L = lipschitz_constant(X)
         t = 1.0 / L if L > 0 else 1.0  # X == 0: any step is exact
     else:
-        t = _check_positive(step, "step")
-    tol = _check_tol(tol)
-    max_iter = _check_int(max_iter, "max_iter", minimum=1)
+        t = check_real(step, "step", 0, low_open=True)
+    tol = check_real(tol, "tol", 0)
+    max_iter = check_count(max_iter, "max_iter", minimum=1)
     w = np.zeros(d) if w0 is None else _check_weights(w0, d, "w0").copy()
 
     r = X @ w - y
@@ -682,10 +681,10 @@ def lms(
     ([1.0, 2.0], True)
     """
     X, y = _check_data(X, y)
-    alpha = _check_positive(alpha, "alpha")
-    n_epochs = _check_int(n_epochs, "n_epochs", minimum=1)
-    rng = _check_rng(rng)
-    tol = _check_tol(tol)
+    alpha = check_real(alpha, "alpha", 0, low_open=True)
+    n_epochs = check_count(n_epochs, "n_epochs", minimum=1)
+    rng = as_generator(rng, "rng")
+    tol = check_real(tol, "tol", 0)
     n, d = X.shape
     w = np.zeros(d) if w0 is None else _check_weights(w0, d, "w0").copy()
 
@@ -772,52 +771,6 @@ def _check_weights(w: Any, d: int, name: str) -> np.ndarray:
         raise ValueError(f"{name} must have shape ({d},), one weight per column of X; got shape {w.shape}")
     _first_bad(w, name)
     return w
-
-
-def _check_real(value: Any, name: str) -> float:
-    if isinstance(value, bool) or not isinstance(value, numbers.Real):
-        raise ValueError(f"{name} must be a real number; got {value!r}")
-    value = float(value)
-    if not np.isfinite(value):
-        raise ValueError(f"{name} must be finite; got {value!r}")
-    return value
-
-
-def _check_lam(lam: Any, name: str = "lam") -> float:
-    lam = _check_real(lam, name)
-    if lam < 0:
-        raise ValueError(f"{name} must be >= 0; got {lam!r}")
-    return lam
-
-
-def _check_positive(value: Any, name: str) -> float:
-    value = _check_real(value, name)
-    if value <= 0:
-        raise ValueError(f"{name} must be > 0; got {value!r}")
-    return value
-
-
-def _check_tol(tol: Any) -> float:
-    tol = _check_real(tol, "tol")
-    if tol < 0:
-        raise ValueError(f"tol must be >= 0; got {tol!r}")
-    return tol
-
-
-def _check_int(value: Any, name: str, *, minimum: int) -> int:
-    if isinstance(value, bool) or not isinstance(value, numbers.Integral):
-        raise ValueError(f"{name} must be an integer >= {minimum}; got {value!r}")
-    if value < minimum:
-        raise ValueError(f"{name} must be >= {minimum}; got {value!r}")
-    return int(value)
-
-
-def _check_rng(rng: Any) -> np.random.Generator:
-    if isinstance(rng, np.random.Generator):
-        return rng
-    if isinstance(rng, numbers.Integral) and not isinstance(rng, bool):
-        return np.random.default_rng(int(rng))
-    raise TypeError(f"rng must be a numpy.random.Generator or an int seed; got {rng!r}")
 
 
 def _spd_solve(A: np.ndarray, b: np.ndarray, what: str, hint: str) -> np.ndarray:

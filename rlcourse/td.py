@@ -37,19 +37,14 @@ import gymnasium as gym
 import numpy as np
 from tqdm.auto import trange
 
+from rlcourse._checks import check_count, check_gamma, check_real
 from rlcourse._results import frozen_result
 from rlcourse.mc import PredictionResult
-from rlcourse.policies import check_gamma, check_n_episodes, make_env, policy_sampler, start_run, tabular_sizes
+from rlcourse.policies import policy_sampler
+from rlcourse.runs import make_env, start_run, tabular_sizes
 from rlcourse.schedules import Schedule, as_schedule
 
 __all__ = ["PredictionResult", "td0_policy_evaluation", "td_error", "td_update"]
-
-
-def _check_step(alpha: Any, gamma: Any) -> None:
-    if isinstance(alpha, (int, float, np.integer, np.floating)) and not 0.0 < alpha <= 1.0:
-        raise ValueError(f"alpha must be in (0, 1]; got {alpha!r}")
-    if isinstance(gamma, (int, float, np.integer, np.floating)) and not 0.0 <= gamma <= 1.0:
-        raise ValueError(f"gamma must be in [0, 1]; got {gamma!r}")
 
 
 def td_error(value: float, reward: float, next_value: float, gamma: float) -> float:
@@ -60,7 +55,7 @@ def td_error(value: float, reward: float, next_value: float, gamma: float) -> fl
     >>> round(td_error(0.34, -0.04, 0.48, 1.0), 10)
     0.1
     """
-    _check_step(1.0, gamma)
+    check_gamma(gamma)
     return reward + gamma * next_value - value
 
 
@@ -99,7 +94,8 @@ def td_update(value: float, reward: float, next_value: float, alpha: float, gamm
     ...
     ValueError: alpha must be in (0, 1]; got 0.0
     """
-    _check_step(alpha, gamma)
+    check_real(alpha, "alpha", 0, 1, low_open=True)
+    check_gamma(gamma)
     return value + alpha * (reward + gamma * next_value - value)
 
 
@@ -112,7 +108,7 @@ def td0_policy_evaluation(
     gamma: float = 1.0,
     v0: float = 0.0,
     seed: int | np.random.Generator,
-    progress: bool = True,
+    progress: bool = False,
 ) -> PredictionResult:
     """TD(0) prediction: estimate the values of a fixed policy, updating after every step.
 
@@ -139,9 +135,9 @@ def td0_policy_evaluation(
     v0 : float
         Initial estimate of every state.
     seed : int or numpy.random.Generator
-        Seeds the run as described in :func:`rlcourse.policies.start_run`.
+        Seeds the run as described in :func:`rlcourse.runs.start_run`.
     progress : bool
-        Show a progress bar (pass False in notebooks).
+        Show a progress bar (tqdm) over the episodes.
 
     Returns
     -------
@@ -153,14 +149,14 @@ def td0_policy_evaluation(
     >>> from rlcourse.envs import GridWorld
     >>> env = GridWorld()
     >>> pi = policy_iteration(env.to_mdp()).policy
-    >>> result = td0_policy_evaluation(env, pi, 2000, alpha=0.05, seed=0, progress=False)
+    >>> result = td0_policy_evaluation(env, pi, 2000, alpha=0.05, seed=0)
     >>> print(round(result.v[0], 1))   # exact: 0.7053
     0.7
     """
     env = make_env(env)
     S, A = tabular_sizes(env)
     act = policy_sampler(policy, S, A)
-    n_episodes = check_n_episodes(n_episodes)
+    n_episodes = check_count(n_episodes, "n_episodes", minimum=0)
     gamma = check_gamma(gamma)
     step = as_schedule(alpha, "alpha", allow_zero=False)
     rng, env_seed = start_run(seed)

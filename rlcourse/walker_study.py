@@ -70,8 +70,8 @@ from typing import Any
 
 import numpy as np
 
-from rlcourse._checks import check_choice as _check_choice
-from rlcourse._checks import check_count as _check_count
+from rlcourse._checks import check_choice, check_count, check_real
+from rlcourse._results import progress_bar
 from rlcourse.envs.walker import (
     ACTIONS,
     EXACT,
@@ -116,20 +116,7 @@ _ERROR, _NEWBASE = STATES.index("error"), STATES.index("newbase")
 
 
 def _episodes(n: int, progress: bool, desc: str):
-    if not progress:
-        return range(n)
-    from tqdm.auto import trange
-
-    return trange(n, desc=desc, unit="episode", leave=False)
-
-
-def _check_real(value: Any, name: str, low: float, high: float, *, low_open: bool = False) -> float:
-    if isinstance(value, bool) or not isinstance(value, numbers.Real) or not np.isfinite(value):
-        raise ValueError(f"{name} must be a finite number; got {value!r}")
-    if value > high or value < low or (low_open and value == low):
-        interval = f"{'(' if low_open else '['}{low}, {high}]"
-        raise ValueError(f"{name} must be in {interval}; got {value!r}")
-    return float(value)
+    return progress_bar(range(n), progress, desc, unit="episode", leave=False)
 
 
 # ----------------------------------------------------------------------
@@ -176,16 +163,16 @@ class WalkerConfig:
     epsilon_decay: float = 0.99
 
     def __post_init__(self) -> None:
-        _check_choice(self.reward, REWARDS, "reward")
-        _check_choice(self.rules, RULES, "rules")
-        _check_choice(self.update, ("q_learning", "sarsa"), "update")
-        _check_choice(self.random_actions, ("all", "first5"), "random_actions")
-        _check_real(self.alpha, "alpha", 0.0, 1.0, low_open=True)
-        _check_real(self.gamma, "gamma", 0.0, 1.0)
-        _check_count(self.episodes, "episodes")
-        _check_count(self.steps, "steps")
-        _check_real(self.epsilon, "epsilon", 0.0, 1.0)
-        _check_real(self.epsilon_decay, "epsilon_decay", 0.0, 1.0)
+        check_choice(self.reward, REWARDS, "reward")
+        check_choice(self.rules, RULES, "rules")
+        check_choice(self.update, ("q_learning", "sarsa"), "update")
+        check_choice(self.random_actions, ("all", "first5"), "random_actions")
+        check_real(self.alpha, "alpha", 0.0, 1.0, low_open=True)
+        check_real(self.gamma, "gamma", 0.0, 1.0)
+        check_count(self.episodes, "episodes")
+        check_count(self.steps, "steps")
+        check_real(self.epsilon, "epsilon", 0.0, 1.0)
+        check_real(self.epsilon_decay, "epsilon_decay", 0.0, 1.0)
 
     @classmethod
     def text(cls, **changes: Any) -> WalkerConfig:
@@ -451,8 +438,8 @@ def walker_tables(rules: str = "text", reward: str = "eq13_first_time") -> Walke
     >>> int(walker_tables("text").illegal.sum()), int(walker_tables("code").illegal.sum())
     (121229, 125811)
     """
-    rules = _check_choice(rules, RULES, "rules")
-    reward = _check_choice(reward, REWARDS, "reward")
+    rules = check_choice(rules, RULES, "rules")
+    reward = check_choice(reward, REWARDS, "reward")
     attempt, mirror, hip, foot = _grid()
     illegal, new_base, next_pose, next_state = _moves(rules)
     hip_x, foot_x = hip[:, 0].copy(), foot[:, 0].copy()
@@ -772,13 +759,13 @@ def convergence_studies(
     configs = tuple(configs)
     if not configs or not all(isinstance(c, WalkerConfig) for c in configs):
         raise TypeError("configs must be a non-empty sequence of WalkerConfig")
-    trials = _check_count(trials, "trials")
-    gammas = tuple(_check_real(g, "gammas", 0.0, 1.0) for g in gammas)
-    alphas = tuple(_check_real(a, "alphas", 0.0, 1.0, low_open=True) for a in alphas)
+    trials = check_count(trials, "trials")
+    gammas = tuple(check_real(g, "gammas", 0.0, 1.0) for g in gammas)
+    alphas = tuple(check_real(a, "alphas", 0.0, 1.0, low_open=True) for a in alphas)
     if not gammas or not alphas:
         raise ValueError("gammas and alphas must each hold at least one value")
-    fixed_alpha = _check_real(fixed_alpha, "fixed_alpha", 0.0, 1.0, low_open=True)
-    fixed_gamma = _check_real(fixed_gamma, "fixed_gamma", 0.0, 1.0)
+    fixed_alpha = check_real(fixed_alpha, "fixed_alpha", 0.0, 1.0, low_open=True)
+    fixed_gamma = check_real(fixed_gamma, "fixed_gamma", 0.0, 1.0)
     settings: list[tuple[float, float]] = []
     for pair in [(fixed_alpha, g) for g in gammas] + [(a, fixed_gamma) for a in alphas]:
         if pair not in settings:
@@ -870,7 +857,7 @@ def greedy_walk(q: Any, config: WalkerConfig = TEXT, *, steps: int | None = None
         raise ValueError(f"q must have shape ({N_STATES}, {N_ACTIONS}); got {q.shape}")
     if not isinstance(config, WalkerConfig):
         raise TypeError(f"config must be a WalkerConfig; got {type(config).__name__}")
-    steps = config.steps if steps is None else _check_count(steps, "steps")
+    steps = config.steps if steps is None else check_count(steps, "steps")
     env = SimpleWalker(reward=config.reward, rules=config.rules)
     s, info = env.reset()
     positions = [np.stack([info["base"], info["hip"], info["foot"]])]

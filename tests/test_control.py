@@ -12,7 +12,8 @@ from gymnasium.wrappers import TimeLimit, TransformReward
 import rlcourse.envs  # noqa: F401  (registers rlcourse/GridWorld-v0)
 from rlcourse.control import QUANTILE_LEVELS, q_learning, run_seeds, sarsa
 from rlcourse.dp import is_greedy, optimal_actions, value_iteration
-from rlcourse.policies import epsilon_greedy, epsilon_greedy_probabilities, greedy_action, start_run
+from rlcourse.policies import epsilon_greedy, epsilon_greedy_probabilities, greedy_action
+from rlcourse.runs import start_run
 from rlcourse.schedules import Schedule, as_schedule, constant, exponential, inverse_time, visit_count
 
 LEARNERS = [q_learning, sarsa]
@@ -370,7 +371,8 @@ GOOD = dict(alpha=0.1, gamma=0.9, epsilon=0.1, seed=0)
         ("FrozenLake-v1", {"epsilon": "greedy"}, ValueError, "epsilon: unknown schedule name 'greedy'"),
         ("FrozenLake-v1", {"gamma": 1.2}, ValueError, "gamma must be in \\[0, 1\\]; got 1.2"),
         ("FrozenLake-v1", {"seed": -1}, TypeError, "seed must be a non-negative int"),
-        ("FrozenLake-v1", {"q0": float("nan")}, ValueError, "q0 must be a finite number"),
+        ("FrozenLake-v1", {"q0": float("nan")}, ValueError, "q0 must be finite; got nan"),
+        ("FrozenLake-v1", {"q0": "0"}, TypeError, "q0 must be a real number; got '0'"),
         ("NoSuchEnv-v0", {}, gym.error.NameNotFound, "NoSuchEnv"),
         (3, {}, TypeError, "env must be a gymnasium.Env or an environment id"),
     ],

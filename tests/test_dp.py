@@ -661,17 +661,17 @@ def test_q_wrong_shape():
         optimal_actions(np.zeros((2, 0)))
 
 
-@pytest.mark.parametrize("tol", [0.0, -1e-3, np.nan])
+@pytest.mark.parametrize("tol", [0.0, -1e-3, np.nan, np.inf])
 def test_tolerance_must_be_positive(tol):
-    with pytest.raises(ValueError, match="tol must be positive"):
+    with pytest.raises(ValueError, match=f"tol must be > 0; got {tol!r}"):
         value_iteration(MDP, tol=tol)
-    with pytest.raises(ValueError, match="tol must be positive"):
+    with pytest.raises(ValueError, match=f"tol must be > 0; got {tol!r}"):
         policy_evaluation_iterative(MDP, np.zeros(11, dtype=int), tol=tol)
 
 
-@pytest.mark.parametrize("max_iter", [0, -5, 2.5])
-def test_max_iter_must_be_a_positive_integer(max_iter):
-    with pytest.raises(ValueError, match="max_iter must be a positive integer"):
+@pytest.mark.parametrize("max_iter,error", [(0, ValueError), (-5, ValueError), (2.5, TypeError)])
+def test_max_iter_must_be_a_positive_integer(max_iter, error):
+    with pytest.raises(error, match=f"max_iter must be a positive integer; got {max_iter!r}"):
         value_iteration(MDP, max_iter=max_iter)
-    with pytest.raises(ValueError, match="max_iter must be a positive integer"):
+    with pytest.raises(error, match=f"max_iter must be a positive integer; got {max_iter!r}"):
         policy_iteration(MDP, max_iter=max_iter)

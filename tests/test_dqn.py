@@ -411,30 +411,30 @@ def test_not_an_env_config_or_seed():
         dqn("CartPole-v1", seed=0)
     with pytest.raises(TypeError, match="config must be a DQNConfig"):
         dqn(gym.make("CartPole-v1"), {"gamma": 0.9}, seed=0)
-    with pytest.raises(TypeError, match="seed must be a numpy.random.Generator or an int"):
+    with pytest.raises(TypeError, match="seed must be a non-negative int or a numpy.random.Generator; got 'zero'"):
         dqn(gym.make("CartPole-v1"), DQNConfig(total_steps=5), seed="zero")
 
 
 @pytest.mark.parametrize(
-    ("field", "value", "message"),
+    ("field", "value", "error", "message"),
     [
-        ("gamma", 1.5, r"gamma must be in \[0, 1\]"),
-        ("lr", 0.0, "lr must be a positive number"),
-        ("total_steps", 0, "total_steps must be an integer >= 1"),
-        ("batch_size", 0, "batch_size must be an integer >= 1"),
-        ("replay_capacity", -1, "replay_capacity must be an integer >= 1"),
-        ("target_update", 0, "target_update must be an integer >= 1"),
-        ("learning_starts", -1, "learning_starts must be an integer >= 0"),
-        ("train_every", 2.5, "train_every must be an integer >= 1"),
-        ("epsilon_end", 1.2, r"epsilon_end must be in \[0, 1\]"),
-        ("epsilon_decay_steps", 0, "epsilon_decay_steps must be an integer >= 1"),
-        ("loss", "l1", "loss must be 'huber' or 'mse'"),
-        ("optimizer", "rmsprop", "optimizer must be 'adam' or 'sgd'"),
-        ("hidden", (64, 0), "hidden must be positive integers"),
+        ("gamma", 1.5, ValueError, r"gamma must be in \[0, 1\]; got 1.5"),
+        ("lr", 0.0, ValueError, "lr must be > 0; got 0.0"),
+        ("total_steps", 0, ValueError, "total_steps must be a positive integer; got 0"),
+        ("batch_size", 0, ValueError, "batch_size must be a positive integer"),
+        ("replay_capacity", -1, ValueError, "replay_capacity must be a positive integer"),
+        ("target_update", 0, ValueError, "target_update must be a positive integer"),
+        ("learning_starts", -1, ValueError, "learning_starts must be a non-negative integer; got -1"),
+        ("train_every", 2.5, TypeError, "train_every must be a positive integer; got 2.5"),
+        ("epsilon_end", 1.2, ValueError, r"epsilon_end must be in \[0, 1\]"),
+        ("epsilon_decay_steps", 0, ValueError, "epsilon_decay_steps must be a positive integer"),
+        ("loss", "l1", ValueError, r"loss must be one of \['mse', 'huber'\]; got 'l1'"),
+        ("optimizer", "rmsprop", ValueError, r"optimizer must be one of \['adam', 'sgd'\]; got 'rmsprop'"),
+        ("hidden", (64, 0), ValueError, "hidden must be positive integers"),
     ],
 )
-def test_bad_config_values_are_named(field, value, message):
-    with pytest.raises(ValueError, match=f"DQNConfig.{message}"):
+def test_bad_config_values_are_named(field, value, error, message):
+    with pytest.raises(error, match=f"DQNConfig.{message}"):
         DQNConfig(**{field: value})
 
 

@@ -82,8 +82,8 @@ def test_random_mdp_shapes_and_support():
 @pytest.mark.parametrize(
     "args,kwargs,error,message",
     [
-        ((3, 2, None), {}, TypeError, "rng must be a numpy.random.Generator or an int seed"),
-        ((3, 2, np.random.RandomState(0)), {}, TypeError, "rng must be a numpy.random.Generator"),
+        ((3, 2, None), {}, TypeError, "rng must be a non-negative int or a numpy.random.Generator; got None"),
+        ((3, 2, np.random.RandomState(0)), {}, TypeError, "rng must be a non-negative int or a numpy.random.Generator"),
         ((0, 2, 0), {}, ValueError, "need S >= 1 and A >= 1"),
         ((3, 0, 0), {}, ValueError, "need S >= 1 and A >= 1"),
         ((3, 2, 0), {"n_successors": 4}, ValueError, "n_successors must be between 1 and S = 3"),

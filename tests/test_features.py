@@ -367,7 +367,7 @@ def test_bad_features_are_named():
         check_weights([1.0, np.nan], 2)
     with pytest.raises(ValueError, match="n_states must be a positive integer; got 0"):
         one_hot_features(0, 2)
-    with pytest.raises(ValueError, match="n_actions must be a positive integer; got 2.5"):
+    with pytest.raises(TypeError, match="n_actions must be a positive integer; got 2.5"):
         one_hot_features(2, 2.5)
     with pytest.raises(ValueError, match=r"phi must have shape \(S, k\)"):
         cross_actions(np.zeros(3), 2)

@@ -262,7 +262,7 @@ def test_gamma_outside_unit_interval(gamma):
 
 
 def test_gamma_must_be_a_number():
-    with pytest.raises(ValueError, match="gamma must be a number"):
+    with pytest.raises(TypeError, match="gamma must be a real number; got 'high'"):
         make(gamma="high")
 
 

@@ -414,10 +414,10 @@ def test_unknown_loss_and_init_are_named():
         nn.init_mlp([1, 4, 1], init="xavier", rng=0)
 
 
-@pytest.mark.parametrize("batch_size", [0, -3, 2.5, True])
-def test_bad_batch_size(batch_size):
+@pytest.mark.parametrize("batch_size,error", [(0, ValueError), (-3, ValueError), (2.5, TypeError), (True, TypeError)])
+def test_bad_batch_size(batch_size, error):
     net = nn.init_mlp([1, 4, 1], rng=0)
-    with pytest.raises(ValueError, match="batch_size must be a positive integer"):
+    with pytest.raises(error, match=f"batch_size must be a positive integer; got {batch_size!r}"):
         nn.fit(net, np.zeros((5, 1)), np.zeros(5), iterations=1, batch_size=batch_size, rng=0, progress=False)
 
 
@@ -441,7 +441,7 @@ def test_empty_data_is_rejected():
 
 
 def test_bad_rng_and_sizes():
-    with pytest.raises(TypeError, match="rng must be a numpy.random.Generator or an int seed"):
+    with pytest.raises(TypeError, match="rng must be a non-negative int or a numpy.random.Generator; got 1.5"):
         nn.init_mlp([1, 4, 1], rng=1.5)
     with pytest.raises(ValueError, match=r"sizes\[1\] must be a positive integer"):
         nn.init_mlp([1, 0, 1], rng=0)

@@ -531,7 +531,7 @@ def test_bad_dynamics_input_is_rejected():
         pendulum_step(0.0, np.nan, 0.0)
     with pytest.raises(ValueError, match="dt must be > 0"):
         pendulum_step(0.0, 0.0, 0.0, dt=0.0)
-    with pytest.raises(ValueError, match="substeps must be an integer >= 1"):
+    with pytest.raises(ValueError, match="substeps must be a positive integer; got 0"):
         pendulum_step(0.0, 0.0, 0.0, substeps=0)
     with pytest.raises(ValueError, match="u must be numeric"):
         pendulum_step(0.0, 0.0, "push")

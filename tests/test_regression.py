@@ -471,14 +471,26 @@ def test_non_finite_data_is_rejected(bad):
         gradient_descent(X0, Y0, w0=[0.0, bad, 0.0])
 
 
-@pytest.mark.parametrize("lam", [-1.0, -1e-12, np.nan, np.inf, "1", None, True])
-def test_bad_lam_is_rejected(lam):
+@pytest.mark.parametrize(
+    "lam,error",
+    [
+        (-1.0, ValueError),
+        (-1e-12, ValueError),
+        (np.nan, ValueError),
+        (np.inf, ValueError),
+        ("1", TypeError),
+        (None, TypeError),
+        (True, TypeError),
+    ],
+)
+def test_bad_lam_is_rejected(lam, error):
+    message = "lam must be >= 0" if error is ValueError else "lam must be a real number"
     for call in (ridge, lasso_ista):
-        with pytest.raises(ValueError, match="lam must be"):
+        with pytest.raises(error, match=message):
             call(X0, Y0, lam)
-    with pytest.raises(ValueError, match="lam must be"):
+    with pytest.raises(error, match=message):
         lasso_objective(X0, Y0, np.zeros(3), lam)
-    with pytest.raises(ValueError, match="lam must be"):
+    with pytest.raises(error, match=message):
         lasso_optimality_violation(X0, Y0, np.zeros(3), lam)
 
 
@@ -506,9 +518,9 @@ def test_bad_method_is_rejected():
         least_squares(X0, Y0, method="qr")
 
 
-@pytest.mark.parametrize("degree", [-1, 2.5, "3", True])
-def test_bad_degree_is_rejected(degree):
-    with pytest.raises(ValueError, match="degree must be"):
+@pytest.mark.parametrize("degree,error", [(-1, ValueError), (2.5, TypeError), ("3", TypeError), (True, TypeError)])
+def test_bad_degree_is_rejected(degree, error):
+    with pytest.raises(error, match=f"degree must be a non-negative integer; got {degree!r}"):
         polynomial_features([0.0, 1.0], degree)
 
 
@@ -526,21 +538,21 @@ def test_bad_iteration_controls_are_rejected():
         lasso_ista(X0, Y0, 1.0, w0=np.zeros(4))
     with pytest.raises(ValueError, match="w must have shape \\(3,\\)"):
         lasso_objective(X0, Y0, np.zeros(2), 1.0)
-    with pytest.raises(ValueError, match="max_iter must be >= 1"):
+    with pytest.raises(ValueError, match="max_iter must be a positive integer; got 0"):
         lasso_ista(X0, Y0, 1.0, max_iter=0)
-    with pytest.raises(ValueError, match="max_iter must be an integer"):
+    with pytest.raises(TypeError, match="max_iter must be a positive integer; got 10.5"):
         gradient_descent(X0, Y0, max_iter=10.5)
     with pytest.raises(ValueError, match="tol must be >= 0"):
         lasso_ista(X0, Y0, 1.0, tol=-1.0)
     with pytest.raises(ValueError, match="tol must be >= 0"):
         lms(X0, Y0, 0.1, 5, 0, tol=-1.0)
-    with pytest.raises(ValueError, match="n_epochs must be >= 1"):
+    with pytest.raises(ValueError, match="n_epochs must be a positive integer; got 0"):
         lms(X0, Y0, 0.1, 0, 0)
     with pytest.raises(ValueError, match="w0 must have shape"):
         lms(X0, Y0, 0.1, 5, 0, w0=[1.0])
 
 
-@pytest.mark.parametrize("rng", [None, 1.5, "seed", True])
+@pytest.mark.parametrize("rng", [None, 1.5, "seed", True, -1])
 def test_bad_rng_is_rejected(rng):
-    with pytest.raises(TypeError, match="rng must be a numpy.random.Generator or an int seed"):
+    with pytest.raises(TypeError, match="rng must be a non-negative int or a numpy.random.Generator"):
         lms(X0, Y0, 0.1, 5, rng)

@@ -4,6 +4,7 @@ built directly in sparse form.  (The 10^6-state solve is in
 benchmarks/solvers.py, not here.)"""
 
 import dataclasses
+import importlib.util
 import re
 import sys
 import warnings
@@ -13,9 +14,8 @@ import numpy as np
 import pytest
 import scipy.sparse
 
-from rlcourse import _kernels, dp
+from rlcourse import dp_large
 from rlcourse._grid import grid_model
-from rlcourse._kernels import bellman_sweep, unsigned
 from rlcourse.dp import (
     ConvergenceWarning,
     bellman_backup,
@@ -193,67 +193,64 @@ def test_to_dense_refuses_a_huge_array():
 
 
 # ----------------------------------------------------------------------
-# Sweeps of large sparse MDPs: compiled (numba) or blocked (scipy), the same bits as whole sweeps
+# The sweeps of rlcourse.dp_large: compiled (numba) or blocked (scipy), the same bits as the
+# plain loops of rlcourse.dp
 # ----------------------------------------------------------------------
 
-#: How a sparse sweep runs: "whole" (one product into a full q; small MDPs), "fused" (the compiled
-#: sweep of rlcourse._numba_sweeps; large MDPs), "blocked" (scipy block by block; large MDPs without
-#: numba or with RLCOURSE_NUMBA=0).
-KINDS = ("whole", "fused", "blocked")
+#: How value iteration sweeps a sparse MDP: "plain" (the loop of rlcourse.dp, around
+#: bellman_backup), "compiled" (rlcourse._numba_sweeps; needs numba, the fast extra),
+#: "blocked" (scipy products block by block; what rlcourse has without numba).
+KINDS = ("plain", "compiled", "blocked")
+
+HAS_NUMBA = importlib.util.find_spec("numba") is not None
+needs_numba = pytest.mark.skipif(not HAS_NUMBA, reason="needs numba, the fast extra: pip install 'rlcourse[fast]'")
+
+
+def kinds(*names):
+    """``names`` as parameters, the compiled one skipped without numba."""
+    return [pytest.param(k, marks=needs_numba) if k == "compiled" else k for k in names]
 
 
 def use(patch, kind, block_bytes=700):
-    """Make every sparse MDP's sweeps of ``kind``, whatever its size."""
-    if kind != "whole":
-        patch.setattr(dp, "_BLOCKED_MIN_BYTES", 0)
-    if kind == "blocked":
-        patch.setattr(dp, "bellman_sweep", lambda: None)
-        patch.setattr(dp, "_BLOCK_BYTES", block_bytes)
+    """Make every sparse MDP's value iteration run the ``kind`` sweeps, whatever its size."""
+    if kind == "plain":
+        patch.setattr(dp_large, "handles", lambda mdp: False)
+    elif kind == "compiled":
+        patch.setattr(dp_large, "COMPILED_MIN_PAIRS", 0)
+    else:
+        patch.setattr(dp_large, "compiled_kernels", lambda: None)
+        patch.setattr(dp_large, "BLOCK_BYTES", block_bytes)
 
 
-def kind_of(sweeper):
-    return "fused" if sweeper.fused is not None else "blocked" if sweeper.blocks is not None else "whole"
+def kind_of(sweeps):
+    return "compiled" if sweeps.compiled is not None else "blocked"
 
 
-def test_numba_is_there_and_compiles_the_sweep():
-    """rlcourse depends on numba: the compiled sweep must be the one large MDPs get (no silent fallback)."""
-    assert callable(bellman_sweep())
-    assert kind_of(dp._Sweeper(grid_world(600, 600))) == "fused"  # q: 360000 * 4 * 8 bytes > 8 MiB
+@needs_numba
+def test_the_compiled_sweep_is_the_one_large_mdps_get_with_numba():
+    assert dp_large.compiled_kernels() is not None
+    assert kind_of(dp_large._Sweeps(grid_world(40, 40))) == "compiled"  # 6400 pairs >= COMPILED_MIN_PAIRS
+    assert kind_of(dp_large._Sweeps(grid_world(10, 10))) == "blocked"  # 400 pairs: numba is not imported
 
 
 def test_numba_can_be_switched_off_or_missing(monkeypatch):
-    monkeypatch.setattr(_kernels, "_sweep", "not loaded")
+    dp_large.compiled_kernels.cache_clear()
     monkeypatch.setenv("RLCOURSE_NUMBA", "0")
-    assert bellman_sweep() is None
-    monkeypatch.setattr(_kernels, "_sweep", "not loaded")
+    assert dp_large.compiled_kernels() is None
+    dp_large.compiled_kernels.cache_clear()
     monkeypatch.delenv("RLCOURSE_NUMBA")
     monkeypatch.setitem(sys.modules, "rlcourse._numba_sweeps", None)  # import fails: as without numba
-    assert bellman_sweep() is None
-    monkeypatch.setattr(dp, "_BLOCKED_MIN_BYTES", 0)
-    assert kind_of(dp._Sweeper(grid_world(5, 5))) == "blocked"
-    monkeypatch.setattr(_kernels, "_sweep", "not loaded")
+    assert dp_large.compiled_kernels() is None
+    monkeypatch.setattr(dp_large, "COMPILED_MIN_PAIRS", 0)
+    assert kind_of(dp_large._Sweeps(grid_world(5, 5))) == "blocked"
+    dp_large.compiled_kernels.cache_clear()
     monkeypatch.delitem(sys.modules, "rlcourse._numba_sweeps")
-    assert callable(bellman_sweep())
+    assert (dp_large.compiled_kernels() is not None) == HAS_NUMBA
+    dp_large.compiled_kernels.cache_clear()
 
 
-@pytest.mark.parametrize("kind", KINDS)
-def test_matvec_fallback_without_scipys_kernel(monkeypatch, kind):
-    """The public scipy product (one allocation) gives the same backups as the in-place kernel."""
-    mdp = random_mdp(15, 3, rng=4, n_successors=4, sparse=True)
-    use(monkeypatch, kind, 1000)
-    fast = value_iteration(mdp, tol=1e-10)
-    fast_mpi = modified_policy_iteration(mdp, k=3, tol=1e-10)
-    assert callable(dp._csr_matvec)  # scipy's in-place kernel is there and was used
-    assert kind_of(dp._Sweeper(mdp)) == kind
-    monkeypatch.setattr(dp, "_csr_matvec", None)
-    assert kind_of(dp._Sweeper(mdp)) == "whole"  # without the kernel, neither blocks nor the compiled sweep
-    slow = value_iteration(mdp, tol=1e-10)
-    np.testing.assert_allclose(slow.v, fast.v, atol=1e-14)
-    assert slow.iterations == fast.iterations
-    np.testing.assert_array_equal(slow.policy, fast.policy)
-    slow_mpi = modified_policy_iteration(mdp, k=3, tol=1e-10)
-    np.testing.assert_allclose(slow_mpi.v, fast_mpi.v, atol=1e-14)
-    np.testing.assert_array_equal(slow_mpi.policy, fast_mpi.policy)
+def test_every_sparse_mdp_is_handed_over_and_no_dense_one():
+    assert dp_large.handles(grid_world(3, 3)) and not dp_large.handles(grid_world(3, 3).to_dense())
 
 
 def large_cases():
@@ -280,64 +277,88 @@ def same_result(a, b):
 
 
 @pytest.mark.parametrize(
-    "kind,block_bytes", [("fused", None), ("blocked", 1), ("blocked", 150), ("blocked", 700), ("blocked", 10**6)]
+    "kind,block_bytes",
+    [
+        pytest.param("compiled", None, marks=needs_numba),
+        ("blocked", 1),
+        ("blocked", 150),
+        ("blocked", 700),
+        ("blocked", 10**6),
+    ],
 )
-def test_large_sweeps_do_not_change_a_single_bit(monkeypatch, kind, block_bytes):
+def test_the_sweeps_of_dp_large_do_not_change_a_single_bit(monkeypatch, kind, block_bytes):
     """The compiled sweep, and blocks of one state, a few states (an uneven last block) or a single
-    block: the floats of whole sweeps, which small problems use."""
+    block: the floats of the plain loops of rlcourse.dp, value iteration and modified policy iteration."""
     for mdp in large_cases():
-        assert kind_of(dp._Sweeper(mdp)) == "whole"
-        whole = value_iteration(mdp, tol=1e-9), modified_policy_iteration(mdp, k=3, tol=1e-9)
+        with monkeypatch.context() as patch:
+            use(patch, "plain")
+            plain = value_iteration(mdp, tol=1e-9), modified_policy_iteration(mdp, k=3, tol=1e-9)
         with monkeypatch.context() as patch:
             use(patch, kind, block_bytes)
-            sweeper = dp._Sweeper(mdp)
-            assert kind_of(sweeper) == kind
+            sweeps = dp_large._Sweeps(mdp)
+            assert kind_of(sweeps) == kind
             if kind == "blocked":
-                assert (len(sweeper.blocks) > 1) == (block_bytes < 10**6)
-                assert sum(s1 - s0 for s0, s1, *_ in sweeper.blocks) == mdp.n_states
-            large = value_iteration(mdp, tol=1e-9), modified_policy_iteration(mdp, k=3, tol=1e-9)
-        for a, b in zip(whole, large):
+                assert (len(sweeps.blocks) > 1) == (block_bytes < 10**6)
+                assert sum(s1 - s0 for s0, s1, *_ in sweeps.blocks) == mdp.n_states
+            fast = value_iteration(mdp, tol=1e-9), modified_policy_iteration(mdp, k=3, tol=1e-9)
+        for a, b in zip(plain, fast):
             same_result(a, b)
             np.testing.assert_array_equal(b.v, b.q.max(axis=1))
 
 
-def test_large_sweeps_above_the_documented_size(monkeypatch):
-    mdp = grid_world(20, 20)  # q: 400 * 4 * 8 = 12800 bytes
-    monkeypatch.setattr(dp, "_BLOCKED_MIN_BYTES", 12800)
-    assert kind_of(dp._Sweeper(mdp)) == "whole"
-    monkeypatch.setattr(dp, "_BLOCKED_MIN_BYTES", 12799)
-    assert kind_of(dp._Sweeper(mdp)) == "fused"
-    monkeypatch.setattr(dp, "bellman_sweep", lambda: None)
-    assert len(dp._Sweeper(mdp).blocks) == 1  # 400 states in one block of at most 1 MiB
-    assert kind_of(dp._Sweeper(mdp.to_dense())) == "whole"  # dense MDPs: always one product
+def test_the_compiled_sweep_starts_at_the_documented_size(monkeypatch):
+    mdp = grid_world(20, 20)  # 1600 state-action pairs
+    monkeypatch.setattr(dp_large, "compiled_kernels", lambda: _FakeKernels)
+    monkeypatch.setattr(dp_large, "COMPILED_MIN_PAIRS", 1601)
+    assert kind_of(dp_large._Sweeps(mdp)) == "blocked"
+    monkeypatch.setattr(dp_large, "COMPILED_MIN_PAIRS", 1600)
+    assert kind_of(dp_large._Sweeps(mdp)) == "compiled"
+    monkeypatch.setattr(dp_large, "compiled_kernels", lambda: None)
+    assert len(dp_large._Sweeps(mdp).blocks) == 1  # 400 states in one block of at most 1 MiB
 
 
-@pytest.mark.parametrize("kind", KINDS)
-def test_a_sweep_is_one_bellman_backup_its_max_and_greedy_actions(monkeypatch, kind):
+class _FakeKernels:
+    sweep = affine = staticmethod(lambda *args: None)
+
+
+@pytest.mark.parametrize("kind", kinds("compiled", "blocked"))
+def test_a_sweep_is_the_max_and_the_greedy_actions_of_bellman_backup(monkeypatch, kind):
+    """Bit for bit: out == bellman_backup(mdp, v).max(axis=1), the policy its first argmax."""
     use(monkeypatch, kind)
     rng = np.random.default_rng(11)
-    cases = large_cases()
-    for mdp in cases + ([m.to_dense() for m in cases] if kind == "whole" else []):
-        sweeper = dp._Sweeper(mdp)
-        assert kind_of(sweeper) == kind
+    for mdp in large_cases():
+        sweeps = dp_large._Sweeps(mdp)
+        assert kind_of(sweeps) == kind
         v = rng.standard_normal(mdp.n_states)
         out = np.empty(mdp.n_states)
         policy = np.full(mdp.n_states, -1)
-        change = sweeper.sweep(v, out, policy)
-        q = sweeper.backup(v)
-        assert q.shape == (mdp.n_states, mdp.n_actions)
-        np.testing.assert_allclose(q, bellman_backup(mdp, v), rtol=1e-14, atol=1e-14)
+        change = sweeps.sweep(v, out, policy)
+        q = bellman_backup(mdp, v)
         np.testing.assert_array_equal(out, q.max(axis=1))
         np.testing.assert_array_equal(policy, np.argmax(q, axis=1))
         assert change == np.max(np.abs(out - v))
         out_without = np.empty(mdp.n_states)
-        assert sweeper.sweep(v, out_without) == change  # without greedy actions: the same sweep
+        assert sweeps.sweep(v, out_without) == change  # without greedy actions: the same sweep
         np.testing.assert_array_equal(out_without, out)
 
 
-@pytest.mark.parametrize("kind", ["fused", "blocked"])
+@pytest.mark.parametrize("compiled", [pytest.param(True, marks=needs_numba), False])
+def test_a_policy_backup_is_the_lectures_formula(monkeypatch, compiled):
+    """dp_large's evaluation sweeps compute r_pi + gamma * (P_pi @ u), to the bit."""
+    if compiled:
+        monkeypatch.setattr(dp_large, "COMPILED_MIN_PAIRS", 0)
+    else:
+        monkeypatch.setattr(dp_large, "compiled_kernels", lambda: None)
+    rng = np.random.default_rng(3)
+    for mdp in large_cases():
+        P_pi, r_pi = policy_chain(mdp, rng.integers(0, mdp.n_actions, mdp.n_states))
+        u = rng.standard_normal(mdp.n_states)
+        np.testing.assert_array_equal(dp_large._affine(P_pi, u, mdp.gamma, r_pi), r_pi + mdp.gamma * (P_pi @ u))
+
+
+@pytest.mark.parametrize("kind", kinds("compiled", "blocked"))
 @pytest.mark.parametrize("A", [1, 2, 3, 7, 300])
-def test_greedy_actions_of_large_sweeps_break_ties_like_argmax(monkeypatch, kind, A):
+def test_greedy_actions_of_the_sweeps_break_ties_like_argmax(monkeypatch, kind, A):
     """The lowest index among equal maxima, with many ties: integer rewards, one successor per row and
     integer values with gamma = 1/2, so that every action value is exact; A = 300 needs a uint16 count
     in the blocked sweep."""
@@ -347,23 +368,22 @@ def test_greedy_actions_of_large_sweeps_break_ties_like_argmax(monkeypatch, kind
     P = np.zeros((S, A, S))
     P[np.arange(S)[:, None], np.arange(A), rng.integers(0, S, size=(S, A))] = 1.0
     mdp = TabularMDP(P, rng.integers(0, 3, size=(S, A)).astype(float), 0.5).to_sparse()
-    sweeper = dp._Sweeper(mdp)
-    assert kind_of(sweeper) == kind
+    sweeps = dp_large._Sweeps(mdp)
+    assert kind_of(sweeps) == kind
     v = 2.0 * rng.integers(0, 2, size=S)
     out, policy = np.empty(S), np.full(S, -1)
-    sweeper.sweep(v, out, policy)
+    sweeps.sweep(v, out, policy)
     q = bellman_backup(mdp, v)
     assert len(np.unique(q)) <= 5 and (np.sum(q == q.max(axis=1, keepdims=True), axis=1) > 1).any() == (A > 1)
     np.testing.assert_array_equal(policy, np.argmax(q, axis=1))
     np.testing.assert_array_equal(out, q.max(axis=1))
 
 
-@pytest.mark.parametrize("kind", KINDS)
+@pytest.mark.parametrize("kind", kinds(*KINDS))
 def test_a_nan_change_is_never_convergence(monkeypatch, kind):
     """A NaN in one state makes the sweep's change NaN, as abs and max of the whole would."""
     use(monkeypatch, kind)
     mdp = grid_world(12, 12)
-    assert kind_of(dp._Sweeper(mdp)) == kind
     v0 = policy_iteration(mdp).v.copy()  # the answer, except in one state
     v0[70] = np.nan
     with pytest.warns(ConvergenceWarning, match="value_iteration did not converge"):
@@ -372,22 +392,26 @@ def test_a_nan_change_is_never_convergence(monkeypatch, kind):
     assert np.isnan(result.v[[70, 71, 69]]).all()  # the NaN spreads to the neighbours, as in every sweep
 
 
-def test_the_compiled_sweep_takes_32_and_64_bit_indices():
+@needs_numba
+def test_the_compiled_kernels_take_32_and_64_bit_indices():
     """scipy uses int64 index arrays for matrices beyond 2**31 entries: the same sweep, the same bits."""
+    kernels = dp_large.compiled_kernels()
     mdp = random_mdp(50, 3, 5, gamma=0.9, n_successors=4, sparse=True)
-    sweep, P = bellman_sweep(), mdp.P_cont
+    P = mdp.P_cont
     v = np.random.default_rng(5).standard_normal(50)
     results = []
     for dtype in (np.int32, np.int64):
-        out, policy = np.empty(50), np.empty(50, dtype=np.intp)
-        indptr, indices = unsigned(P.indptr.astype(dtype)), unsigned(P.indices.astype(dtype))
+        out, policy, y = np.empty(50), np.empty(50, dtype=np.intp), np.empty(150)
+        indptr, indices = dp_large.unsigned(P.indptr.astype(dtype)), dp_large.unsigned(P.indices.astype(dtype))
         assert indices.dtype == (np.uint32 if dtype is np.int32 else np.uint64)
-        change = sweep(indptr, indices, P.data * 0.9, mdp.R.ravel(), v, out, 3, policy)
-        results.append((change, out, policy))
+        change = kernels.sweep(indptr, indices, P.data, mdp.R.ravel(), 0.9, v, out, 3, policy)
+        kernels.affine(indptr, indices, P.data, mdp.R.ravel(), 0.9, v, y)
+        results.append((change, out, policy, y))
+        np.testing.assert_array_equal(out, bellman_backup(mdp, v).max(axis=1))
+        np.testing.assert_array_equal(y, bellman_backup(mdp, v).ravel())
     assert results[0][0] == results[1][0]
-    np.testing.assert_array_equal(results[0][1], results[1][1])
-    np.testing.assert_array_equal(results[0][2], results[1][2])
-    np.testing.assert_allclose(results[0][1], bellman_backup(mdp, v).max(axis=1), rtol=1e-14)
+    for a, b in zip(results[0][1:], results[1][1:]):
+        np.testing.assert_array_equal(a, b)
 
 
 # ----------------------------------------------------------------------
@@ -587,25 +611,31 @@ def test_krylov_evaluation_on_a_dense_mdp_and_at_gamma_one():
 def test_auto_solver_switches_at_the_documented_threshold(monkeypatch):
     calls = []
     for name in ("_iterate_chain", "_krylov"):
-        real = getattr(dp, name)
-        monkeypatch.setattr(dp, name, lambda *a, _real=real, _name=name: calls.append(_name) or _real(*a))
+        real = getattr(dp_large, name)
+        monkeypatch.setattr(dp_large, name, lambda *a, _real=real, _name=name: calls.append(_name) or _real(*a))
     for gamma, large in ((0.9, "_iterate_chain"), (1.0, "_krylov")):
         mdp = grid_world(10, 10, gamma=gamma)
         calls.clear()
-        monkeypatch.setattr(dp, "DIRECT_SOLVE_MAX_STATES", 100)
+        monkeypatch.setattr(dp_large, "DIRECT_SOLVE_MAX_STATES", 100)
         policy_evaluation_exact(mdp, proper_policy(mdp))
         assert calls == []
-        monkeypatch.setattr(dp, "DIRECT_SOLVE_MAX_STATES", 99)
+        monkeypatch.setattr(dp_large, "DIRECT_SOLVE_MAX_STATES", 99)
         v = policy_evaluation_exact(mdp, proper_policy(mdp))
         assert calls == [large]
         np.testing.assert_allclose(v, policy_evaluation_exact(mdp, proper_policy(mdp), solver="direct"), atol=1e-9)
 
 
-def test_policy_iteration_with_iterative_evaluations(monkeypatch):
-    """Policy iteration on a sparse grid world with every evaluation iterative, warm-started."""
+@pytest.mark.parametrize("compiled", [pytest.param(True, marks=needs_numba), False])
+def test_policy_iteration_with_iterative_evaluations(monkeypatch, compiled):
+    """Policy iteration on a sparse grid world with every evaluation iterative, warm-started
+    (the policy's backups compiled or scipy's)."""
     mdp = grid_world(30, 30, walls=[(15, r) for r in range(5, 30)])
     reference = policy_iteration(mdp)
-    monkeypatch.setattr(dp, "DIRECT_SOLVE_MAX_STATES", 10)
+    monkeypatch.setattr(dp_large, "DIRECT_SOLVE_MAX_STATES", 10)
+    if compiled:
+        monkeypatch.setattr(dp_large, "COMPILED_MIN_PAIRS", 0)
+    else:
+        monkeypatch.setattr(dp_large, "compiled_kernels", lambda: None)
     krylov = policy_iteration(mdp)
     assert krylov.converged
     np.testing.assert_array_equal(krylov.history, reference.history)
@@ -623,7 +653,7 @@ def test_iterative_solver_needs_gamma_below_one():
 
 
 def test_evaluation_tolerance_must_be_positive():
-    with pytest.raises(ValueError, match="tol must be positive"):
+    with pytest.raises(ValueError, match="tol must be > 0"):
         policy_evaluation_exact(two_state(), [0, 0], tol=0.0)
 
 
@@ -718,14 +748,14 @@ def test_modified_policy_iteration_does_not_warn_when_converged():
         modified_policy_iteration(grid_world(6, 6))
 
 
-@pytest.mark.parametrize("k", [-1, 2.5, True])
-def test_modified_policy_iteration_k_must_be_a_non_negative_integer(k):
-    with pytest.raises(ValueError, match="k must be a non-negative integer"):
+@pytest.mark.parametrize("k,error", [(-1, ValueError), (2.5, TypeError), (True, TypeError)])
+def test_modified_policy_iteration_k_must_be_a_non_negative_integer(k, error):
+    with pytest.raises(error, match=f"k must be a non-negative integer; got {k!r}"):
         modified_policy_iteration(two_state(), k=k)
 
 
 def test_modified_policy_iteration_checks_tol_max_iter_and_v0():
-    with pytest.raises(ValueError, match="tol must be positive"):
+    with pytest.raises(ValueError, match="tol must be > 0"):
         modified_policy_iteration(two_state(), tol=0)
     with pytest.raises(ValueError, match="max_iter must be a positive integer"):
         modified_policy_iteration(two_state(), max_iter=0)
@@ -734,9 +764,9 @@ def test_modified_policy_iteration_checks_tol_max_iter_and_v0():
 
 
 def test_progress_bars_can_be_switched_on():
-    mdp = grid_world(5, 5)
-    for solver in (value_iteration, policy_iteration, modified_policy_iteration):
-        np.testing.assert_allclose(solver(mdp, progress=True).v, solver(mdp).v)
+    for mdp in (grid_world(5, 5), grid_world(5, 5).to_dense()):
+        for solver in (value_iteration, policy_iteration, modified_policy_iteration):
+            np.testing.assert_array_equal(solver(mdp, progress=True).v, solver(mdp).v)
 
 
 # ----------------------------------------------------------------------
@@ -867,7 +897,6 @@ def test_grid_world_default_terminals_and_gamma():
     "args,kwargs,message",
     [
         ((0, 3), {}, "n_rows must be a positive integer; got 0"),
-        ((3, 2.5), {}, "n_cols must be a positive integer; got 2.5"),
         ((1, 1), {}, "a grid world needs at least two cells"),
         ((3, 3), {"walls": [(4, 1)]}, re.escape("wall cell (4,1) is outside the 3 x 3 grid (columns 1..3, rows 1..3)")),
         ((3, 3), {"terminals": {(0, 2): 1.0}}, re.escape("terminal cell (0,2) is outside the 3 x 3 grid")),
@@ -879,6 +908,11 @@ def test_grid_world_default_terminals_and_gamma():
 def test_grid_world_errors(args, kwargs, message):
     with pytest.raises(ValueError, match=message):
         grid_world(*args, **kwargs)
+
+
+def test_grid_world_sizes_must_be_integers():
+    with pytest.raises(TypeError, match="n_cols must be a positive integer; got 2.5"):
+        grid_world(3, 2.5)
 
 
 def test_large_grid_is_built_without_a_dense_array():

@@ -30,7 +30,6 @@ cells reshapes to an image with ``values.reshape(n_theta, n_omega)``.
 
 from __future__ import annotations
 
-import numbers
 from collections.abc import Sequence
 from typing import Any, Literal
 
@@ -38,7 +37,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from rlcourse._checks import check_count as _check_count
+from rlcourse._checks import check_count, check_real
 from rlcourse.mdp import TabularMDP
 
 __all__ = [
@@ -144,10 +143,10 @@ def pendulum_step(
     ([0.0, 3.141593], True)
     """
     theta, omega, u = _broadcast_state(theta, omega, u)
-    gravity = _check_positive_real(gravity, "gravity", allow_zero=True)
-    dt = _check_positive_real(dt, "dt")
-    substeps = _check_count(substeps, "substeps")
-    max_speed = _check_positive_real(max_speed, "max_speed")
+    gravity = check_real(gravity, "gravity", 0)
+    dt = check_real(dt, "dt", 0, low_open=True)
+    substeps = check_count(substeps, "substeps")
+    max_speed = check_real(max_speed, "max_speed", 0, low_open=True)
     h = dt / substeps
     for _ in range(substeps):
         omega = np.clip(omega + h * (u - gravity * np.sin(theta)), -max_speed, max_speed)
@@ -372,7 +371,7 @@ class Pendulum(gym.Env):
                 raise ValueError(f"options['state'] has omega = {omega}, outside [-{self.max_speed}, {self.max_speed}]")
             theta = float(_wrap(np.float64(theta)))
         else:
-            noise = _check_positive_real(options.get("noise", 0.0), "options['noise']", allow_zero=True)
+            noise = check_real(options.get("noise", 0.0), "options['noise']", 0)
             if noise > self.max_speed:
                 raise ValueError(f"options['noise'] must be at most max_speed = {self.max_speed}; got {noise}")
             theta, omega = 0.0, 0.0
@@ -407,12 +406,12 @@ class Pendulum(gym.Env):
         """``(gravity, h, substeps, max_speed, cost_omega, cost_u)``, validated again only when one has changed."""
         key = (self.gravity, self.dt, self.substeps, self.max_speed, self.cost_omega, self.cost_u)
         if key != self._constants_key:
-            gravity = _check_positive_real(self.gravity, "gravity", allow_zero=True)
-            dt = _check_positive_real(self.dt, "dt")
-            substeps = _check_count(self.substeps, "substeps")
-            max_speed = _check_positive_real(self.max_speed, "max_speed")
-            cost_omega = _check_positive_real(self.cost_omega, "cost_omega", allow_zero=True)
-            cost_u = _check_positive_real(self.cost_u, "cost_u", allow_zero=True)
+            gravity = check_real(self.gravity, "gravity", 0)
+            dt = check_real(self.dt, "dt", 0, low_open=True)
+            substeps = check_count(self.substeps, "substeps")
+            max_speed = check_real(self.max_speed, "max_speed", 0, low_open=True)
+            cost_omega = check_real(self.cost_omega, "cost_omega", 0)
+            cost_u = check_real(self.cost_u, "cost_u", 0)
             self._constants_value = (gravity, dt / substeps, substeps, max_speed, cost_omega, cost_u)
             self._constants_key = key
         return self._constants_value
@@ -488,7 +487,7 @@ def theta_grid(n_theta: int) -> np.ndarray:
     >>> np.round(theta_grid(4), 4).tolist()
     [0.0, 1.5708, 3.1416, 4.7124]
     """
-    n_theta = _check_count(n_theta, "n_theta", minimum=3)
+    n_theta = check_count(n_theta, "n_theta", minimum=3)
     return np.linspace(0.0, TWO_PI, n_theta, endpoint=False)
 
 
@@ -500,8 +499,8 @@ def omega_grid(n_omega: int, max_speed: float = _MAX_SPEED) -> np.ndarray:
     >>> omega_grid(5).tolist()
     [-6.0, -3.0, 0.0, 3.0, 6.0]
     """
-    n_omega = _check_count(n_omega, "n_omega", minimum=2)
-    max_speed = _check_positive_real(max_speed, "max_speed")
+    n_omega = check_count(n_omega, "n_omega", minimum=2)
+    max_speed = check_real(max_speed, "max_speed", 0, low_open=True)
     return np.linspace(-max_speed, max_speed, n_omega)
 
 
@@ -534,7 +533,7 @@ def nearest_cell(theta: Any, omega: Any, n_theta: int, n_omega: int, max_speed: 
     0
     """
     theta, omega, _ = _broadcast_state(theta, omega, 0.0)
-    n_theta = _check_count(n_theta, "n_theta", minimum=3)
+    n_theta = check_count(n_theta, "n_theta", minimum=3)
     omegas = omega_grid(n_omega, max_speed)
     d_theta = TWO_PI / n_theta
     d_omega = omegas[1] - omegas[0]
@@ -738,8 +737,8 @@ class TabularPendulum(gym.ObservationWrapper):
         super().__init__(env)
         if not isinstance(env.unwrapped, Pendulum):
             raise TypeError(f"TabularPendulum wraps a Pendulum environment; got {type(env.unwrapped).__name__}")
-        self.n_theta = _check_count(n_theta, "n_theta", minimum=3)
-        self.n_omega = _check_count(n_omega, "n_omega", minimum=2)
+        self.n_theta = check_count(n_theta, "n_theta", minimum=3)
+        self.n_omega = check_count(n_omega, "n_omega", minimum=2)
         self.observation_space = spaces.Discrete(self.n_theta * self.n_omega)
         self._spacing_key: float | None = None  # the max_speed the cell spacings were computed for
 
@@ -799,7 +798,7 @@ def animate(
     from matplotlib.animation import FuncAnimation
 
     states = _as_states(states)
-    dt = _check_positive_real(dt, "dt")
+    dt = check_real(dt, "dt", 0, low_open=True)
     if controls is not None:
         controls = np.asarray(controls, dtype=float)
         if controls.ndim != 1 or len(controls) not in (len(states), len(states) - 1):
@@ -917,11 +916,3 @@ def _check_controls(controls: Any) -> tuple[float, ...]:
     if len(set(a.tolist())) != a.size:
         raise ValueError(f"controls must be distinct; got {a.tolist()}")
     return tuple(float(x) for x in a)
-
-
-def _check_positive_real(value: Any, name: str, *, allow_zero: bool = False) -> float:
-    if isinstance(value, bool) or not isinstance(value, numbers.Real) or not np.isfinite(value):
-        raise ValueError(f"{name} must be a finite number; got {value!r}")
-    if value < 0 or (value == 0 and not allow_zero):
-        raise ValueError(f"{name} must be {'>= 0' if allow_zero else '> 0'}; got {value!r}")
-    return float(value)

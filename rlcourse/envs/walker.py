@@ -108,8 +108,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from rlcourse._checks import check_choice as _check_choice
-from rlcourse._checks import check_count as _check_count
+from rlcourse._checks import check_choice, check_count
 
 __all__ = [
     "ACTIONS",
@@ -299,7 +298,7 @@ def is_illegal(hip: Any, foot: Any, *, rules: RulesName = "text") -> np.ndarray:
     >>> is_illegal(hip, foot, rules="text").tolist(), is_illegal(hip, foot, rules="code").tolist()
     (False, True)
     """
-    rules = _check_choice(rules, RULES, "rules")
+    rules = check_choice(rules, RULES, "rules")
     hip = _as_points(hip, "hip")
     foot = _as_points(foot, "foot")
     hx, hy = hip[..., 0], hip[..., 1]
@@ -340,7 +339,7 @@ def can_change_base(foot: Any, *, rules: RulesName = "text") -> np.ndarray:
     >>> can_change_base(foot, rules="text").tolist(), can_change_base(foot, rules="code").tolist()
     ([False, True, False, False], [True, True, True, False])
     """
-    rules = _check_choice(rules, RULES, "rules")
+    rules = check_choice(rules, RULES, "rules")
     foot = _as_points(foot, "foot")
     fx, fy = foot[..., 0], foot[..., 1]
     dist = np.hypot(fx, fy)
@@ -381,7 +380,7 @@ def shaping_reward(foot: Any, *, reward: RewardName = "eq13_first_time") -> np.n
     >>> np.round(shaping_reward(foot, reward="matlab"), 2).tolist()
     [100.0, 50.0, 0.0]
     """
-    reward = _check_choice(reward, REWARDS, "reward")
+    reward = check_choice(reward, REWARDS, "reward")
     foot = _as_points(foot, "foot")
     fx, fy = foot[..., 0], foot[..., 1]
     if reward == "eq12":
@@ -399,7 +398,7 @@ def new_base_reward(reward: RewardName) -> float:
     >>> new_base_reward("eq12"), new_base_reward("matlab")
     (1.0, 1000.0)
     """
-    return 1.0 if _check_choice(reward, REWARDS, "reward") == "eq12" else 1000.0
+    return 1.0 if check_choice(reward, REWARDS, "reward") == "eq12" else 1000.0
 
 
 # ----------------------------------------------------------------------
@@ -531,8 +530,8 @@ class SimpleWalker(gym.Env):
     ) -> None:
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode must be one of {self.metadata['render_modes']} or None; got {render_mode!r}")
-        self.reward_name: str = _check_choice(reward, REWARDS, "reward")
-        self.rules: str = _check_choice(rules, RULES, "rules")
+        self.reward_name: str = check_choice(reward, REWARDS, "reward")
+        self.rules: str = check_choice(rules, RULES, "rules")
         self.render_mode = render_mode
         self.action_space = spaces.Discrete(len(ACTIONS))
         self.observation_space = spaces.Discrete(len(STATES))
@@ -739,7 +738,7 @@ def animate(
     from matplotlib.animation import FuncAnimation
 
     pos = _as_trajectories(positions)
-    every = _check_count(every, "every")
+    every = check_count(every, "every")
     W, T = pos.shape[:2]
     if labels is not None and len(labels) != W:
         raise ValueError(f"labels must name each of the {W} walker(s); got {len(labels)}")
