@@ -9,10 +9,9 @@ everywhere.  Every solver gets the same problem:
 * rlcourse: the sparse ``(S * A, S)`` CSR form (and, for the small
   problems, the dense form too), which :mod:`rlcourse.dp` hands over to
   :mod:`rlcourse.dp_large`.  With numba (the ``fast`` extra) its sweeps are
-  one compiled loop (:mod:`rlcourse._numba_sweeps`) from
-  ``dp_large.COMPILED_MIN_PAIRS`` state-action pairs on; rows
-  ``rlcourse-scipy`` time the same solve with ``RLCOURSE_NUMBA=0``, the
-  blocked scipy sweep rlcourse has without numba (same values, to the bit).
+  one compiled loop (:mod:`rlcourse._numba_sweeps`); rows ``rlcourse-scipy``
+  time the same solve with ``RLCOURSE_NUMBA=0``, the blocked scipy sweep
+  rlcourse has without numba (same values, to the bit).
 * QuantEcon ``DiscreteDP`` in its sparse state-action-pair form
   (``s_indices``, ``a_indices``, ``R`` of shape ``(L,)``, ``Q`` a CSR
   matrix of shape ``(L, S + 1)``): the rows ``s * A + a`` of rlcourse's
@@ -244,16 +243,12 @@ def worker(spec: dict) -> dict:
 
         if package == "rlcourse-dense":
             mdp = mdp.to_dense()
-        if compiled_here(kind, size) and package == "rlcourse":
-            # Compile (or load from numba's disk cache) the kernels of large sparse MDPs before timing,
-            # with and without greedy actions, as QuantEcon's numba functions are below.  Problems
-            # below dp_large.COMPILED_MIN_PAIRS never import numba (about 110 MB of the peak RSS).
-            saved, dp_large.COMPILED_MIN_PAIRS = dp_large.COMPILED_MIN_PAIRS, 0
+        if package == "rlcourse" and dp_large.compiled_kernels() is not None:
+            # Compile (or load from numba's disk cache) the kernels of sparse MDPs before timing,
+            # with and without greedy actions, as QuantEcon's numba functions are below.
             tiny = build_mdp("grid", 3)
             value_iteration(tiny, tol=1e-3)
             modified_policy_iteration(tiny, k=2, tol=1e-3)
-            policy_iteration(tiny, eval_tol=1e-3)
-            dp_large.COMPILED_MIN_PAIRS = saved
 
         def solve():
             if method == "vi":
@@ -415,13 +410,6 @@ def read_bandwidth(nbytes: int = 2**29, repeat: int = 5) -> float:
     return nbytes / best
 
 
-def compiled_here(kind: str, size: int) -> bool:
-    """Whether rlcourse's compiled sweep (with numba) runs on this problem (4 actions)."""
-    from rlcourse import dp_large
-
-    return size * size * 4 >= dp_large.COMPILED_MIN_PAIRS  # a size x size grid or FrozenLake
-
-
 def compiled_sweep() -> str | None:
     """What compiles rlcourse's large-MDP sweep (numba and its version), or None if it is the scipy one."""
     from rlcourse import dp_large
@@ -504,7 +492,7 @@ def main(argv: list[str] | None = None) -> None:
             kind, size = PROBLEMS[problem]
             small = kind == "frozenlake" or size <= 10  # a dense P of 10^4 states would take 3.2 GB
             packages = ["rlcourse"] + (["rlcourse-dense"] if small else []) + [p for p in PEERS if versions[p]]
-            if compiled and compiled_here(kind, size):  # the same solve with the sweep rlcourse has without numba
+            if compiled:  # the same solve with the sweep rlcourse has without numba
                 packages.insert(1, "rlcourse-scipy")
             bandwidths.append(copy_bandwidth())
             bandwidth = max(bandwidths)
@@ -517,7 +505,7 @@ def main(argv: list[str] | None = None) -> None:
                 # At 10^6 states a full policy iteration takes every package far past the budget
                 # (hundreds of rounds): there, all of them run the same first few rounds.
                 rounds = LARGE_PI_ROUNDS if method == "pi" and kind == "grid" and size >= 1000 else None
-                rows = [(p, p, rounds) for p in packages if p != "rlcourse-scipy" or method != "pi"]
+                rows = [(p, p, rounds) for p in packages]
                 results, values = {}, {}
                 run_trials(rows, problem, method, args, tmp, results, values)
                 ours = results["rlcourse"]

@@ -40,7 +40,7 @@ The rest: :mod:`~rlcourse.examples` (``two_state``, ``russell_norvig_4x3``, ``ra
 ``mdp``, ``dp`` and ``examples`` need only numpy and are imported with the package; the others
 are imported on first use (``rlcourse.plotting``, ``import rlcourse.envs``,
 ``from rlcourse.control import q_learning``).  numba is optional (``pip install
-"rlcourse[fast]"``) and imported only when a large sparse MDP is solved.
+"rlcourse[fast]"``) and imported only when a sparse MDP is first swept by value iteration.
 """
 
 from __future__ import annotations

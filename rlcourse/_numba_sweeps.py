@@ -1,4 +1,4 @@
-"""The compiled kernels of large sparse MDPs (numba, the ``fast`` extra); imported by :mod:`rlcourse.dp_large` on first use only.
+"""The compiled kernels of sparse MDPs (numba, the ``fast`` extra); imported by :mod:`rlcourse.dp_large` on first use only.
 
 :func:`sweep` takes a CSR matrix of shape ``(S * A, S)`` (row ``s * A +
 a``; index arrays as unsigned integers, so that no index is wrapped), the

@@ -28,18 +28,22 @@ the same sparse MDP (``tests/test_sparse.py`` runs both).
 A sweep of the Bellman optimality operator, ``out = max_a q`` and the change
 ``max |out - v|``, is one of two (:class:`_Sweeps`):
 
-* **compiled** (numba, the ``fast`` extra: ``pip install "rlcourse[fast]"``; switched off
-  by the environment variable ``RLCOURSE_NUMBA=0``): one loop over the states in
-  :mod:`rlcourse._numba_sweeps` that takes each state's action values, their max, the
-  first action attaining it and the change, without storing ``q``, prefetching what it
-  streams through: 12 to 14 ms per sweep at 10^6 states, 2.0 to 2.2 times the time of
-  reading ``P`` once at the memory bandwidth (``benchmarks/solvers.py``);
-* **blocked** (scipy only): the states in blocks of about :data:`BLOCK_BYTES`, the rows of
-  each block copied once per solve in action-major order; a sweep is, block by block,
+* **compiled**, whenever numba is installed (the ``fast`` extra: ``pip install
+  "rlcourse[fast]"``; switched off by the environment variable ``RLCOURSE_NUMBA=0``): one
+  loop over the states in :mod:`rlcourse._numba_sweeps` that takes each state's action
+  values, their max, the first action attaining it and the change, without storing ``q``,
+  prefetching what it streams through: 12 to 14 ms per sweep at 10^6 states, 2.0 to 2.2
+  times the time of reading ``P`` once at the memory bandwidth (``benchmarks/solvers.py``),
+  and a few microseconds on small MDPs.  numba is imported on the first sparse solve (half a
+  second and about 110 MB in a new process; the first compilation takes a few seconds and
+  is cached on disk);
+* **blocked**, without numba: the states in blocks of about :data:`BLOCK_BYTES`, the rows
+  of each block copied once per solve in action-major order; a sweep is, block by block,
   one CSR product (public scipy), ``q *= gamma``, ``q += R``, the max over actions as a
-  reduction over contiguous rows, and the block's change, while the block's ``q`` is
-  still in the CPU's cache: 22 to 32 ms per sweep at 10^6 states, still about half of
-  QuantEcon's time.
+  reduction over contiguous rows, and the block's change, while the block's ``q`` is still
+  in the CPU's cache: 22 to 32 ms per sweep at 10^6 states, about half of QuantEcon's time.
+  On small MDPs (10^2 states) each product pays scipy's call overhead of a few
+  microseconds, about what QuantEcon pays too.
 
 Which results are the same bits on every machine: those of the sweeps and of
 :func:`solve_chain`'s iterative solver are sums in a fixed order with no BLAS, so the
@@ -62,7 +66,6 @@ from rlcourse._results import ConvergenceWarning, progress_bar
 
 __all__ = [
     "BLOCK_BYTES",
-    "COMPILED_MIN_PAIRS",
     "DIRECT_SOLVE_MAX_STATES",
     "compiled_kernels",
     "handles",
@@ -78,11 +81,6 @@ __all__ = [
 #: full-length maxima (grid worlds): 22.6 against 28.0 ms at 10^6 states, within 6 % either way
 #: from 10^4 to 2.5 * 10^5 states, where ``q`` stays in the last-level cache anyway.
 BLOCK_BYTES = 1 << 20
-
-#: Sparse MDPs with at least this many state-action pairs are swept by the compiled sweep, when
-#: numba is there.  Below, the blocked sweep, which never imports numba (half a second and
-#: about 110 MB in a new process, and a second to compile before numba's disk cache has it).
-COMPILED_MIN_PAIRS = 4096
 
 #: Exact evaluation of a *sparse* chain uses a sparse direct solve (SuperLU,
 #: :func:`scipy.sparse.linalg.spsolve`) up to this many states, and above it iterative
@@ -110,6 +108,10 @@ def handles(mdp: Any) -> bool:
     in scipy's product and in numpy's max over the short axis of ``q``, while the sweeps
     here reuse their buffers (and, with numba, never store ``q``).  Dense MDPs are small by
     construction (``8 S^2 A`` bytes) and run the plain loop.
+
+    >>> from rlcourse.examples import grid_world
+    >>> handles(grid_world(3, 3)), handles(grid_world(3, 3).to_dense())
+    (True, False)
     """
     return mdp.is_sparse
 
@@ -152,7 +154,7 @@ class _Sweeps:
         S, A = mdp.n_states, mdp.n_actions
         self.S, self.A, self.gamma = S, A, mdp.gamma
         P = mdp.P_cont
-        kernels = compiled_kernels() if S * A >= COMPILED_MIN_PAIRS else None
+        kernels = compiled_kernels()
         self.compiled = None if kernels is None else kernels.sweep
         self.blocks: list[tuple] | None = None
         if self.compiled is not None:  # P_cont itself, in its row order; no copy
@@ -217,9 +219,9 @@ class _Sweeps:
 def _affine(M: Any, x: np.ndarray, gamma: float, b: np.ndarray) -> np.ndarray:
     """``b + gamma * (M @ x)`` as a new array: the backup of one policy, in the operations of the lecture's code.
 
-    ``M`` is a CSR matrix (compiled when large and numba is there) or a 2-D array.
+    ``M`` is a CSR matrix (compiled when numba is there) or a 2-D array.
     """
-    kernels = compiled_kernels() if not isinstance(M, np.ndarray) and M.shape[0] >= COMPILED_MIN_PAIRS else None
+    kernels = None if isinstance(M, np.ndarray) else compiled_kernels()
     if kernels is not None:
         out = np.empty(M.shape[0])
         kernels.affine(unsigned(M.indptr), unsigned(M.indices), M.data, b, gamma, x, out)

@@ -4,6 +4,7 @@ no private API of scipy or numpy, numba only where it is needed, teaching solver
 The grading code (rlcourse/grading) is left out: it is reworked on its own (issue 14, item 4)."""
 
 import ast
+import importlib.util
 import inspect
 import subprocess
 import sys
@@ -105,15 +106,21 @@ def test_no_private_api_of_scipy_or_numpy():
     assert bad == []
 
 
-def test_importing_the_package_and_solving_a_small_mdp_does_not_import_numba():
+def test_numba_is_imported_only_to_sweep_a_sparse_mdp():
+    """Importing the package, solving a dense MDP and building a sparse one never load numba (half a
+    second, 110 MB); the first value iteration of a sparse MDP does, if numba is installed."""
     code = (
         "import sys, rlcourse, rlcourse.dp, rlcourse.control, rlcourse.envs\n"
-        "from rlcourse.examples import grid_world\n"
-        "rlcourse.dp.value_iteration(grid_world(10, 10)); rlcourse.dp.policy_iteration(grid_world(10, 10))\n"
+        "from rlcourse.examples import grid_world, russell_norvig_4x3\n"
+        "rlcourse.dp.value_iteration(russell_norvig_4x3()); rlcourse.dp.policy_iteration(russell_norvig_4x3())\n"
+        "mdp = grid_world(10, 10); rlcourse.dp.policy_iteration(mdp)\n"
         "print(sorted({m.split('.')[0] for m in sys.modules} & {'numba', 'llvmlite'}))\n"
+        "rlcourse.dp.value_iteration(mdp)\n"
+        "print('numba' in sys.modules)\n"
     )
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
-    assert out.strip() == "[]"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.split()
+    assert out[0] == "[]"
+    assert out[1] == str(importlib.util.find_spec("numba") is not None)
 
 
 @pytest.mark.parametrize(

@@ -215,9 +215,7 @@ def use(patch, kind, block_bytes=700):
     """Make every sparse MDP's value iteration run the ``kind`` sweeps, whatever its size."""
     if kind == "plain":
         patch.setattr(dp_large, "handles", lambda mdp: False)
-    elif kind == "compiled":
-        patch.setattr(dp_large, "COMPILED_MIN_PAIRS", 0)
-    else:
+    elif kind == "blocked":
         patch.setattr(dp_large, "compiled_kernels", lambda: None)
         patch.setattr(dp_large, "BLOCK_BYTES", block_bytes)
 
@@ -227,10 +225,10 @@ def kind_of(sweeps):
 
 
 @needs_numba
-def test_the_compiled_sweep_is_the_one_large_mdps_get_with_numba():
+def test_the_compiled_sweep_is_the_one_sparse_mdps_get_with_numba():
     assert dp_large.compiled_kernels() is not None
-    assert kind_of(dp_large._Sweeps(grid_world(40, 40))) == "compiled"  # 6400 pairs >= COMPILED_MIN_PAIRS
-    assert kind_of(dp_large._Sweeps(grid_world(10, 10))) == "blocked"  # 400 pairs: numba is not imported
+    assert kind_of(dp_large._Sweeps(grid_world(40, 40))) == "compiled"
+    assert kind_of(dp_large._Sweeps(grid_world(2, 1))) == "compiled"
 
 
 def test_numba_can_be_switched_off_or_missing(monkeypatch):
@@ -241,7 +239,6 @@ def test_numba_can_be_switched_off_or_missing(monkeypatch):
     monkeypatch.delenv("RLCOURSE_NUMBA")
     monkeypatch.setitem(sys.modules, "rlcourse._numba_sweeps", None)  # import fails: as without numba
     assert dp_large.compiled_kernels() is None
-    monkeypatch.setattr(dp_large, "COMPILED_MIN_PAIRS", 0)
     assert kind_of(dp_large._Sweeps(grid_world(5, 5))) == "blocked"
     dp_large.compiled_kernels.cache_clear()
     monkeypatch.delitem(sys.modules, "rlcourse._numba_sweeps")
@@ -306,19 +303,10 @@ def test_the_sweeps_of_dp_large_do_not_change_a_single_bit(monkeypatch, kind, bl
             np.testing.assert_array_equal(b.v, b.q.max(axis=1))
 
 
-def test_the_compiled_sweep_starts_at_the_documented_size(monkeypatch):
-    mdp = grid_world(20, 20)  # 1600 state-action pairs
-    monkeypatch.setattr(dp_large, "compiled_kernels", lambda: _FakeKernels)
-    monkeypatch.setattr(dp_large, "COMPILED_MIN_PAIRS", 1601)
-    assert kind_of(dp_large._Sweeps(mdp)) == "blocked"
-    monkeypatch.setattr(dp_large, "COMPILED_MIN_PAIRS", 1600)
-    assert kind_of(dp_large._Sweeps(mdp)) == "compiled"
+def test_one_block_holds_a_small_mdp(monkeypatch):
     monkeypatch.setattr(dp_large, "compiled_kernels", lambda: None)
-    assert len(dp_large._Sweeps(mdp).blocks) == 1  # 400 states in one block of at most 1 MiB
-
-
-class _FakeKernels:
-    sweep = affine = staticmethod(lambda *args: None)
+    assert len(dp_large._Sweeps(grid_world(20, 20)).blocks) == 1  # 400 states in one block of at most 1 MiB
+    assert len(dp_large._Sweeps(grid_world(100, 100)).blocks) > 1
 
 
 @pytest.mark.parametrize("kind", kinds("compiled", "blocked"))
@@ -345,9 +333,7 @@ def test_a_sweep_is_the_max_and_the_greedy_actions_of_bellman_backup(monkeypatch
 @pytest.mark.parametrize("compiled", [pytest.param(True, marks=needs_numba), False])
 def test_a_policy_backup_is_the_lectures_formula(monkeypatch, compiled):
     """dp_large's evaluation sweeps compute r_pi + gamma * (P_pi @ u), to the bit."""
-    if compiled:
-        monkeypatch.setattr(dp_large, "COMPILED_MIN_PAIRS", 0)
-    else:
+    if not compiled:
         monkeypatch.setattr(dp_large, "compiled_kernels", lambda: None)
     rng = np.random.default_rng(3)
     for mdp in large_cases():
@@ -632,9 +618,7 @@ def test_policy_iteration_with_iterative_evaluations(monkeypatch, compiled):
     mdp = grid_world(30, 30, walls=[(15, r) for r in range(5, 30)])
     reference = policy_iteration(mdp)
     monkeypatch.setattr(dp_large, "DIRECT_SOLVE_MAX_STATES", 10)
-    if compiled:
-        monkeypatch.setattr(dp_large, "COMPILED_MIN_PAIRS", 0)
-    else:
+    if not compiled:
         monkeypatch.setattr(dp_large, "compiled_kernels", lambda: None)
     krylov = policy_iteration(mdp)
     assert krylov.converged
