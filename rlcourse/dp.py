@@ -4,8 +4,8 @@ r"""Dynamic programming on a :class:`~rlcourse.mdp.TabularMDP`: the lecture, one
 equation                                       function
 =============================================  ===============================================
 :math:`q = R + \gamma P v`                     :func:`bellman_backup`
-:math:`\pi(s) = \arg\max_a q(s, a)`            :func:`greedy_policy`, :func:`optimal_actions`
-:math:`P_\pi, r_\pi`                           :func:`policy_chain`
+:math:`\pi(s) = \arg\max_a q(s, a)`            ``greedy_policy``, ``optimal_actions`` (policies)
+:math:`P_\pi, r_\pi`                           ``policy_chain`` (:mod:`rlcourse.policies`)
 :math:`(I - \gamma P_\pi) v = r_\pi`           :func:`policy_evaluation_exact`
 :math:`v \leftarrow r_\pi + \gamma P_\pi v`    :func:`policy_evaluation_iterative`
 :math:`v \leftarrow \max_a q(v)`               :func:`value_iteration`
@@ -13,22 +13,17 @@ evaluate, improve, repeat                      :func:`policy_iteration`
 improve, then ``k`` evaluation sweeps          :func:`modified_policy_iteration`
 =============================================  ===============================================
 
-Each solver is a loop of a few lines around these functions, so a chapter can show
-its source.  Terminal states are handled in one place, :attr:`TabularMDP.P_cont`
-(``P`` with the rows of terminal states set to zero): a terminal state pays
-``R[s, a]`` and nothing after it.  Policies are either deterministic, an integer array
-of shape ``(S,)`` holding one action index per state, or stochastic, an array of shape
-``(S, A)`` whose rows are probability distributions over actions.  All solvers are
-pure functions; the iterative ones return frozen results.
+Each solver is a loop of a few lines around these functions, so a chapter can show its
+source; the functions of :mod:`rlcourse.policies` are importable from here too.  Terminal
+states are handled in one place, :attr:`TabularMDP.P_cont` (``P`` with the rows of terminal
+states set to zero): a terminal state pays ``R[s, a]`` and nothing after it.  All solvers
+are pure functions; the iterative ones return frozen results.
 
-**Large MDPs.**  Dense and sparse MDPs are accepted by every function.  For a sparse
-MDP (grid worlds of up to 10^6 states), value iteration and modified policy
-iteration hand over to :mod:`rlcourse.dp_large` (each in one line, at the top of its
-loop): the same floating-point operations, to the bit, in sweeps that reuse their
-buffers (and, with numba, never store ``q``).  Exact evaluation of a sparse policy
-chain is a sparse direct solve, or above
-:data:`rlcourse.dp_large.DIRECT_SOLVE_MAX_STATES` states an iterative or Krylov solve
-(:func:`rlcourse.dp_large.solve_chain`).
+**Large MDPs.**  Dense and sparse MDPs are accepted by every function.  For a sparse MDP
+(grid worlds of up to 10^6 states), value iteration and modified policy iteration hand over
+to :mod:`rlcourse.dp_large`, in one line: the same floating-point operations, to the bit, in
+sweeps that reuse their buffers (and, with numba, never store ``q``).  Exact evaluation of a
+sparse chain is :func:`rlcourse.dp_large.solve_chain`.
 
 **The same bits on every machine?**  The backup of a dense MDP is a BLAS product and the
 exact evaluation an LU solve, whose last bits depend on the CPU; a sparse MDP's
@@ -263,20 +258,15 @@ def policy_evaluation_exact(
     probability 1 from every state; otherwise a ``ValueError`` lists the
     states from which it does not (see :func:`improper_states`).
 
-    Solvers.  ``"direct"`` is an LU factorisation: :func:`numpy.linalg.solve`
-    for a dense MDP, :func:`scipy.sparse.linalg.spsolve` for a sparse one.
-    ``"iterative"`` (``gamma < 1``) repeats :math:`v \leftarrow r_\pi + \gamma P_\pi v`
-    from ``v0`` until the guarantee of :func:`policy_evaluation_iterative` gives an
-    error of at most ``tol``.  ``"krylov"`` is restarted GMRES with a check of the
-    residual :math:`\rho = r_\pi - (I - \gamma P_\pi) v` in the sup norm: since
-    :math:`\|(I - \gamma P_\pi)^{-1}\|_\infty = 1 / (1 - \gamma)`, the error is at most
-    :math:`\|\rho\|_\infty / (1 - \gamma)`, refined until this bound is at most ``tol``
-    (a :class:`ConvergenceWarning` if it cannot be; for ``gamma == 1`` the bound is
-    ``||rho|| <= tol``, which does not bound the error in general).  ``"auto"`` (the
-    default) is ``"direct"`` for dense MDPs and for sparse ones with at most
-    :data:`rlcourse.dp_large.DIRECT_SOLVE_MAX_STATES` states; above it, ``"iterative"``
-    for ``gamma < 1`` and ``"krylov"`` for ``gamma == 1``.  The three other solvers are
-    :func:`rlcourse.dp_large.solve_chain`.
+    Solvers.  ``"direct"`` is an LU factorisation, :func:`numpy.linalg.solve` for a dense MDP.
+    For a sparse MDP, and for the ``"iterative"`` and ``"krylov"`` solvers, the solve is
+    :func:`rlcourse.dp_large.solve_chain`: a sparse LU, iterative evaluation to a sup-norm
+    error of ``tol`` (``gamma < 1``), or GMRES with the bound
+    :math:`\|v - v_\pi\|_\infty \le \|r_\pi - (I - \gamma P_\pi) v\|_\infty / (1 - \gamma)`
+    checked (a :class:`ConvergenceWarning` if it cannot be met).  ``"auto"`` (the default) is
+    ``"direct"``, except for sparse MDPs with more than
+    :data:`rlcourse.dp_large.DIRECT_SOLVE_MAX_STATES` states: ``"iterative"`` for ``gamma < 1``,
+    ``"krylov"`` for ``gamma == 1``.
 
     Parameters
     ----------
