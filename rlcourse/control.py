@@ -525,17 +525,7 @@ def run_seeds(
         )
     else:
         runs = [
-            learner(
-                env,
-                n_episodes,
-                alpha=alpha_s,
-                gamma=gamma,
-                epsilon=epsilon_s,
-                seed=s,
-                q0=q0,
-                snapshots=snapshots,
-                progress=False,
-            )
+            learner(env, n_episodes, alpha=alpha_s, gamma=gamma, epsilon=epsilon_s, seed=s, q0=q0, snapshots=snapshots)
             for s in tqdm(seeds, disable=not progress, desc=learner.__name__)
         ]
         q = np.stack([r.q for r in runs])

@@ -355,6 +355,7 @@ def improper_states(mdp: TabularMDP, policy: np.ndarray) -> np.ndarray:
     ----------
     mdp : TabularMDP
     policy : array_like, shape (S,) of int or (S, A) of probabilities
+        The policy whose chain :math:`P_\\pi` is searched (:func:`policy_chain`).
 
     Returns
     -------
