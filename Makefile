@@ -13,13 +13,17 @@ VENV     ?= .venv
 BIN      := $(VENV)/bin
 STAMP    := $(VENV)/.rlcourse-installed
 BOOK_STAMP := $(VENV)/.rlcourse-book
-# No byte-compilation at install: it is a third of the install time, and Python
-# writes the .pyc files of what is really imported on first use.
-PIP      := $(BIN)/python -m pip install --quiet --no-compile -c tools/constraints.txt
+LAB_STAMP := $(VENV)/.rlcourse-lab
+# Packages are installed by uv (from PyPI, into .venv, pinned by tools/constraints.txt):
+# measured here, 22 s for everything `make test` needs against 80 s with pip, on a
+# budget of 6 minutes for the whole of `make test`. uv itself comes from PyPI by pip.
+# It does not byte-compile: Python writes the .pyc files of what is imported on first use.
+UV       := $(BIN)/uv
+PIP      := $(UV) pip install --quiet --python $(BIN)/python -c tools/constraints.txt
 BUILD    := _build
 CI_BUILD := $(BUILD)/ci
 JOBS     ?= 2
-NBVAL    := $(BIN)/pytest -p rlcourse._jupyter --nbval --nbval-current-env \
+NBVAL    := $(BIN)/pytest -p rlcourse.grading._kernel --nbval --nbval-current-env \
             --nbval-cell-timeout=600 --nbval-sanitize-with tests/nbval_sanitize.cfg \
             -n $(JOBS) --dist loadfile -q
 NOTEBOOK_DIRS := book exercises
@@ -33,11 +37,12 @@ export OPENBLAS_NUM_THREADS := 1
 export OMP_NUM_THREADS := 1
 export MKL_NUM_THREADS := 1
 
-.PHONY: help book book-execute test lint unit nbval portable portable-blas book-strict browser execute assign bench clean distclean
+.PHONY: help book book-execute lab test lint unit nbval portable portable-blas book-strict browser execute assign bench clean distclean
 
 help:
 	@echo "make book   - build the HTML book from the stored outputs into $(BUILD)/html (first run sets up $(VENV))"
 	@echo "make book-execute - build the book executing every notebook on this machine"
+	@echo "make lab    - JupyterLab on exercises/ with the package's kernel, for the homework (installs rlcourse[student])"
 	@echo "make test   - everything that must pass (CI runs this)"
 	@echo "make lint   - ruff: lint and formatting check (ruff format fixes the formatting)"
 	@echo "make unit   - package tests and doctests only (on $(JOBS) cores)"
@@ -52,6 +57,7 @@ help:
 $(BIN)/python:
 	@$(PYTHON) -c 'import sys; sys.exit(0 if sys.version_info >= (3, 11) else "rlcourse needs Python >= 3.11; found " + sys.version.split()[0] + " (set PYTHON=python3.11)")'
 	$(PYTHON) -m venv $(VENV)
+	$(BIN)/python -m pip install --quiet --disable-pip-version-check -c tools/constraints.txt uv
 
 $(BOOK_STAMP): pyproject.toml tools/constraints.txt | $(BIN)/python
 	$(PIP) -e ".[book]"
@@ -59,13 +65,24 @@ $(BOOK_STAMP): pyproject.toml tools/constraints.txt | $(BIN)/python
 
 # `fast`: numba, so that the tests also cover the compiled sweeps of large MDPs.
 $(STAMP): pyproject.toml tools/constraints.txt | $(BIN)/python
-	$(PIP) -e ".[book,test,grade,fast]"
-	@touch $(BOOK_STAMP) $@
+	$(PIP) -e ".[book,test,grade,student,fast]"
+	@touch $(BOOK_STAMP) $(LAB_STAMP) $@
+
+$(LAB_STAMP): pyproject.toml tools/constraints.txt | $(BIN)/python
+	$(PIP) -e ".[student]"
+	@touch $@
 
 book: $(BOOK_STAMP)
 	$(BIN)/jupyter-book build . --path-output .
 	@echo
 	@echo "The book: $(abspath $(BUILD)/html/index.html)"
+
+# The student's way in: JupyterLab (and its widget extension) in .venv, opened on
+# exercises/; its default kernel, python3, is this environment's Python, where
+# rlcourse is installed. Jupyter refuses to run as root unless told (CI, containers).
+LAB_ARGS ?= --notebook-dir=exercises $(if $(filter 0,$(shell id -u)),--allow-root)
+lab: $(LAB_STAMP)
+	$(BIN)/jupyter lab $(LAB_ARGS)
 
 # Every notebook executed on this machine (minutes), instead of its stored outputs.
 book-execute: $(BOOK_STAMP)
@@ -85,8 +102,10 @@ lint: $(STAMP)
 	$(BIN)/ruff check .
 	$(BIN)/ruff format --check .
 
+# --dist loadscope: each test module on one worker, so that the grading tests' module fixtures (each grades
+# a class of submissions in fresh kernels) are built once, not once per worker.
 unit: $(STAMP)
-	$(BIN)/pytest -q -m "not browser" --doctest-modules -n $(JOBS) rlcourse tests
+	$(BIN)/pytest -q -m "not browser" --doctest-modules -n $(JOBS) --dist loadscope rlcourse tests
 
 nbval: $(STAMP)
 	$(NBVAL) $(NOTEBOOK_DIRS)

@@ -30,6 +30,10 @@ Neural networks; deep Q-networks
 Learning to walk
     :mod:`rlcourse.envs.walker` (``SimpleWalker``), :mod:`~rlcourse.walker_study`
     (``learn_walker``, ``convergence_study``).
+Trajectory optimisation; policy gradient
+    :mod:`~rlcourse.trajopt` (``rollout``, ``sampled_gradient``, ``cem``, ``mppi``, ``lqr``),
+    :mod:`~rlcourse.policy_gradient` (``softmax_policy``, ``exact_policy_gradient``,
+    ``reinforce``, ``actor_critic``).
 
 The rest: :mod:`~rlcourse.examples` (``two_state``, ``russell_norvig_4x3``, ``random_mdp``,
 ``grid_world``), :mod:`~rlcourse.envs` (importing it registers ``rlcourse/GridWorld-v0``,
@@ -67,10 +71,12 @@ _LAZY = (
     "nn",
     "plotting",
     "policies",
+    "policy_gradient",
     "regression",
     "runs",
     "schedules",
     "td",
+    "trajopt",
     "walker_study",
 )
 

@@ -1,12 +1,11 @@
-"""Argument checks: the one home of the checks that every module shares.
+"""Argument checks: the one home of the checks that the modules share.
 
-Each check returns the value in its plain Python form (``int``, ``float``, ``str``, a
-Generator) or raises with a message that names the argument, says what it must be and
-shows what it got.  The rule for the exception: a value of the wrong type (a float
-where a count is needed, a string, ``True``) raises ``TypeError``; a value of the right
-type outside its range raises ``ValueError``.  Checks of a domain object's shape (a
-policy against its MDP, a network's inputs, an environment's observation) live with
-that object.
+Each check returns the value in its plain form (``int``, ``float``, ``str``, a Generator, an
+array) or raises with a message that names the argument, says what it must be and shows
+what it got.  A number of the wrong type (a string, ``True``, an array) raises ``TypeError``,
+a number out of range ``ValueError``; a count that is not an integer of at least its minimum
+raises ``ValueError`` whatever it is.  Checks of a domain object's shape (a policy against its
+MDP, a network's inputs, an environment's observation) live with that object.
 """
 
 from __future__ import annotations
@@ -19,28 +18,23 @@ import numpy as np
 
 
 def check_count(value: Any, name: str, minimum: int = 1) -> int:
-    """``value`` as an int of at least ``minimum`` (booleans are refused).
+    """``value`` as an int of at least ``minimum``, or a ValueError naming it (booleans are refused).
 
     >>> check_count(3, "steps")
     3
     >>> check_count(0, "steps")
     Traceback (most recent call last):
     ...
-    ValueError: steps must be a positive integer; got 0
-    >>> check_count(2.0, "n_episodes", minimum=0)
+    ValueError: steps must be an integer >= 1; got 0
+    >>> check_count(2.5, "n_episodes", minimum=0)
     Traceback (most recent call last):
     ...
-    TypeError: n_episodes must be a non-negative integer; got 2.0
+    ValueError: n_episodes must be a non-negative integer; got 2.5
     """
-    if isinstance(value, bool) or not isinstance(value, numbers.Integral):
-        raise TypeError(f"{name} must be {_count_words(minimum)}; got {value!r}")
-    if value < minimum:
-        raise ValueError(f"{name} must be {_count_words(minimum)}; got {value!r}")
+    if isinstance(value, bool) or not isinstance(value, numbers.Integral) or value < minimum:
+        what = "a non-negative integer" if minimum == 0 else f"an integer >= {minimum}"
+        raise ValueError(f"{name} must be {what}; got {value!r}")
     return int(value)
-
-
-def _count_words(minimum: int) -> str:
-    return {0: "a non-negative integer", 1: "a positive integer"}.get(minimum, f"an integer >= {minimum}")
 
 
 def check_real(
@@ -54,19 +48,19 @@ def check_real(
 ) -> float:
     """``value`` as a finite float in the interval from ``low`` to ``high`` (closed unless said open).
 
-    >>> check_real(0.5, "alpha", 0.0, 1.0, low_open=True)
+    >>> check_real(0.5, "alpha", 0, 1, low_open=True)
     0.5
-    >>> check_real(0.0, "alpha", 0.0, 1.0, low_open=True)
+    >>> check_real(0.0, "alpha", 0, 1, low_open=True)
     Traceback (most recent call last):
     ...
     ValueError: alpha must be in (0, 1]; got 0.0
     >>> check_real(float("nan"), "q0")
     Traceback (most recent call last):
     ...
-    ValueError: q0 must be finite; got nan
+    ValueError: q0 must be a finite number; got nan
     """
     if isinstance(value, bool) or not isinstance(value, numbers.Real):
-        raise TypeError(f"{name} must be a real number; got {value!r}")
+        raise TypeError(f"{name} must be a number; got {value!r}")
     x = float(value)
     inside = (low < x if low_open else low <= x) and (x < high if high_open else x <= high)
     if not (inside and math.isfinite(x)):
@@ -76,12 +70,25 @@ def check_real(
 
 def _interval(low: float, high: float, low_open: bool, high_open: bool) -> str:
     if math.isinf(low) and math.isinf(high):
-        return "finite"
+        return "a finite number"
     if math.isinf(high):
-        return f"{'>' if low_open else '>='} {low:g}"
+        return f"a finite number {'>' if low_open else '>='} {low:g}"
     if math.isinf(low):
-        return f"{'<' if high_open else '<='} {high:g}"
+        return f"a finite number {'<' if high_open else '<='} {high:g}"
     return f"in {'(' if low_open else '['}{low:g}, {high:g}{')' if high_open else ']'}"
+
+
+def check_positive(value: Any, name: str, *, allow_zero: bool = False) -> float:
+    """``value`` as a finite float ``> 0`` (``>= 0`` with ``allow_zero``): :func:`check_real` from 0.
+
+    >>> check_positive(0.5, "sigma")
+    0.5
+    >>> check_positive(0.0, "sigma")
+    Traceback (most recent call last):
+    ...
+    ValueError: sigma must be a finite number > 0; got 0.0
+    """
+    return check_real(value, name, 0.0, low_open=not allow_zero)
 
 
 def check_gamma(gamma: Any, name: str = "gamma") -> float:
@@ -108,28 +115,71 @@ def check_choice(value: Any, choices: tuple[str, ...], name: str) -> str:
     return str(value)
 
 
-def check_tol(tol: Any, name: str = "tol") -> float:
-    """A tolerance of an iterative solver: a finite number > 0."""
-    return check_real(tol, name, 0.0, low_open=True)
+def check_callable(value: Any, name: str, what: str) -> Any:
+    """``value`` if it can be called, else a TypeError saying what ``name`` should be.
+
+    >>> check_callable(len, "f", "a function f(x, u) -> x'") is len
+    True
+    >>> check_callable(3, "f", "a function f(x, u) -> x'")
+    Traceback (most recent call last):
+    ...
+    TypeError: f must be a function f(x, u) -> x'; got 3 (int)
+    """
+    if not callable(value):
+        raise TypeError(f"{name} must be {what}; got {value!r} ({type(value).__name__})")
+    return value
 
 
-def as_generator(seed: Any, name: str = "seed") -> np.random.Generator:
-    """The run's random generator: ``seed`` itself if it is a Generator, else ``np.random.default_rng(seed)``.
+def check_generator(rng: Any, name: str = "rng") -> np.random.Generator:
+    """The run's random generator: ``rng`` itself if it is a Generator, else ``np.random.default_rng(rng)``.
 
     The seed must be a non-negative int (or a Generator); never the global ``np.random`` state.
 
-    >>> as_generator(0).integers(10) == np.random.default_rng(0).integers(10)
-    np.True_
-    >>> as_generator(-1)
+    >>> check_generator(0).random() == np.random.default_rng(0).random()
+    True
+    >>> check_generator(np.random)
     Traceback (most recent call last):
     ...
-    TypeError: seed must be a non-negative int or a numpy.random.Generator; got -1
+    TypeError: rng must be a numpy.random.Generator or a non-negative int seed (never the global np.random); got module
+    >>> check_generator(-1, "seed")
+    Traceback (most recent call last):
+    ...
+    TypeError: seed must be a numpy.random.Generator or a non-negative int seed (never the global np.random); got -1
     """
-    if isinstance(seed, np.random.Generator):
-        return seed
-    if isinstance(seed, numbers.Integral) and not isinstance(seed, bool) and seed >= 0:
-        return np.random.default_rng(int(seed))
-    raise TypeError(f"{name} must be a non-negative int or a numpy.random.Generator; got {seed!r}")
+    if isinstance(rng, np.random.Generator):
+        return rng
+    if isinstance(rng, numbers.Integral) and not isinstance(rng, bool) and rng >= 0:
+        return np.random.default_rng(int(rng))
+    shown = repr(rng) if rng is None or isinstance(rng, (numbers.Number, str)) else type(rng).__name__
+    raise TypeError(
+        f"{name} must be a numpy.random.Generator or a non-negative int seed (never the global np.random); got {shown}"
+    )
+
+
+def check_array(value: Any, name: str, *, ndim: tuple[int, ...], what: str) -> np.ndarray:
+    """``value`` as a finite float64 array with one of the numbers of dimensions ``ndim``.
+
+    ``what`` describes the expected shape in the message ("a control sequence of shape (N,) or (N, m)").
+
+    >>> check_array([[1.0, 2.0]], "x0", ndim=(1,), what="a state vector of shape (n,)")
+    Traceback (most recent call last):
+    ...
+    ValueError: x0 must be a state vector of shape (n,); got shape (1, 2)
+    """
+    try:
+        a = np.array(value, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise TypeError(f"{name} must be {what}, of numbers; got {value!r}") from None
+    if a.ndim not in ndim or 0 in a.shape:
+        raise ValueError(f"{name} must be {what}; got shape {a.shape}")
+    if not np.all(np.isfinite(a)):
+        raise ValueError(f"{name} contains NaN or infinite values")
+    return a
+
+
+def check_tol(tol: Any, name: str = "tol") -> float:
+    """A tolerance of an iterative solver: a finite number > 0."""
+    return check_positive(tol, name)
 
 
 def check_snapshots(snapshots: Any, n_episodes: int) -> tuple[int, ...]:

@@ -52,7 +52,7 @@ import gymnasium as gym
 import numpy as np
 
 from rlcourse import nn
-from rlcourse._checks import as_generator, check_choice, check_count, check_gamma, check_real
+from rlcourse._checks import check_choice, check_count, check_gamma, check_generator, check_real
 from rlcourse._results import frozen_result, progress_bar
 
 __all__ = [
@@ -433,7 +433,7 @@ def dqn(
     if not isinstance(config, DQNConfig):
         raise TypeError(f"config must be a DQNConfig; got {config!r}")
     c = config
-    rng = as_generator(seed)
+    rng = check_generator(seed, "seed")
 
     net = nn.init_mlp([obs_dim, *c.hidden, n_actions], hidden="relu", output="identity", rng=rng)
     target_net = net.copy() if c.target_update is not None else None

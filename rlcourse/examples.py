@@ -2,8 +2,8 @@
 
 * :func:`two_state` -- two states, two actions, an answer in closed form
   that depends on the discount.
-* :func:`russell_norvig_4x3` -- the 4x3 grid world of both lectures and of
-  Russell & Norvig, chapter 17.
+* :func:`russell_norvig_4x3` -- the 4x3 grid world of Russell & Norvig,
+  chapter 17, and of the Tseng lecture.
 * :func:`grid_world` -- noisy grid worlds of any size (a million cells in
   a few seconds), built directly in sparse form.
 * :func:`random_mdp` -- random instances for agreement tests.
@@ -15,7 +15,7 @@ from collections.abc import Iterable, Mapping
 
 import numpy as np
 
-from rlcourse._checks import as_generator, check_count, check_real
+from rlcourse._checks import check_count, check_generator, check_real
 from rlcourse._grid import (
     ACTIONS,
     RUSSELL_NORVIG_LAYOUT,
@@ -86,7 +86,7 @@ def two_state(gamma: float = 0.9) -> TabularMDP:
 
 
 def russell_norvig_4x3(reward: float = -0.04, gamma: float = 1.0, noise: float = 0.2) -> TabularMDP:
-    """The 4x3 grid world of Russell & Norvig (figure 17.1) and the lectures.
+    """The 4x3 grid world of Russell & Norvig (figure 17.1) and the Tseng lecture.
 
     ::
 
@@ -295,7 +295,7 @@ def random_mdp(
     >>> sparse.P.shape, sparse.P.nnz, bool((sparse.P.toarray().reshape(5, 3, 5) == mdp.P).all())
     ((15, 5), 30, True)
     """
-    rng = as_generator(rng, "rng")
+    rng = check_generator(rng)
     if S < 1 or A < 1:
         raise ValueError(f"need S >= 1 and A >= 1; got S={S}, A={A}")
     k = S if n_successors is None else n_successors

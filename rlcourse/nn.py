@@ -70,7 +70,7 @@ from typing import Literal
 
 import numpy as np
 
-from rlcourse._checks import as_generator, check_count
+from rlcourse._checks import check_count, check_generator
 from rlcourse._results import progress_bar
 
 __all__ = [
@@ -426,7 +426,7 @@ def init_mlp(
     _check_activation(output, "output activation")
     if init not in ("auto", "he", "glorot"):
         raise ValueError(f"unknown init {init!r}; choose 'auto', 'he' or 'glorot'")
-    rng = as_generator(rng, "rng")
+    rng = check_generator(rng)
     L = len(sizes) - 1
     acts = tuple([hidden] * (L - 1) + [output])
     weights, biases = [], []
@@ -870,7 +870,7 @@ def fit(
             check_count(value, name)
     optimizer = SGD(lr=1e-3) if optimizer is None else optimizer
     loss_fn = _loss_fn(loss)
-    rng = as_generator(rng, "rng")
+    rng = check_generator(rng)
     net = net.copy()
     state = init_optimizer(optimizer, net) if state is None else state.copy()
 

@@ -61,10 +61,12 @@ __all__ = [
 
 
 #: Ties of :func:`greedy_policy`: actions whose values are within this much of the best, times
-#: ``max(1, largest |best value|)``, count as tied.  Values that are equal in exact arithmetic come
-#: out of a BLAS product or a sum a few ulps apart, in an order that depends on the CPU (its SIMD
-#: width, FMA and BLAS kernel); an exact-tie rule would then pick a different action on another machine.
-TIE_RTOL = 1e-12
+#: ``max(1, largest |best value|)``, count as tied.  Values that are equal in exact arithmetic come out of a BLAS
+#: product or a sum a few ulps apart, in an order that depends on the CPU (its SIMD width, FMA and BLAS kernel);
+#: an exact-tie rule would then pick a different action on another machine.  The tolerance is a few dozen ulps:
+#: large enough for the rounding of the short rows of the course's MDPs, small enough to keep real differences
+#: (value iteration on FrozenLake 8x8 with gamma = 1 separates its cautious actions by 5e-14 and more).
+TIE_RTOL = 1e-14
 
 
 def greedy_policy(q: np.ndarray, *, rtol: float = TIE_RTOL) -> np.ndarray:
@@ -519,11 +521,12 @@ def _state_list(mdp: TabularMDP, states: np.ndarray, limit: int = 25) -> str:
 
 
 def __getattr__(name: str) -> Any:
-    # The TD chapter imports start_run from here, where it used to live; it is in rlcourse.runs
-    # now (with gymnasium, which this module does not import).  Remove when the chapter imports it
-    # from rlcourse.runs.
-    if name == "start_run":
-        from rlcourse.runs import start_run
+    # start_run and generate_episode used to live here; they are in rlcourse.runs now (with
+    # gymnasium, which this module does not import).  The TD chapter and the grading questions
+    # (grading/ch2.py, grading/ch13.py) still import them from here: remove this when they import
+    # them from rlcourse.runs.
+    if name in ("start_run", "generate_episode"):
+        from rlcourse import runs
 
-        return start_run
+        return getattr(runs, name)
     raise AttributeError(f"module 'rlcourse.policies' has no attribute {name!r}")

@@ -44,7 +44,7 @@ import numpy as np
 import scipy.linalg
 import scipy.linalg.lapack
 
-from rlcourse._checks import as_generator, check_count, check_real
+from rlcourse._checks import check_count, check_generator, check_real
 from rlcourse._results import ConvergenceWarning, frozen_result
 
 __all__ = [
@@ -683,7 +683,7 @@ def lms(
     X, y = _check_data(X, y)
     alpha = check_real(alpha, "alpha", 0, low_open=True)
     n_epochs = check_count(n_epochs, "n_epochs", minimum=1)
-    rng = as_generator(rng, "rng")
+    rng = check_generator(rng)
     tol = check_real(tol, "tol", 0)
     n, d = X.shape
     w = np.zeros(d) if w0 is None else _check_weights(w0, d, "w0").copy()

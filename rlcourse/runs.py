@@ -24,7 +24,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from rlcourse._checks import as_generator, check_count, check_gamma, env_name
+from rlcourse._checks import check_count, check_gamma, check_generator, env_name
 from rlcourse.policies import policy_sampler
 from rlcourse.schedules import Schedule, as_schedule
 
@@ -94,7 +94,7 @@ def start_run(seed: int | np.random.Generator) -> tuple[np.random.Generator, int
     >>> env_seed == int(np.random.default_rng(0).integers(2**32))
     True
     """
-    rng = as_generator(seed)
+    rng = check_generator(seed, "seed")
     return rng, int(rng.integers(2**32))
 
 

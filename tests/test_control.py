@@ -370,9 +370,9 @@ GOOD = dict(alpha=0.1, gamma=0.9, epsilon=0.1, seed=0)
         ("FrozenLake-v1", {"epsilon": 1.5}, ValueError, "epsilon must be in \\[0, 1\\]; got 1.5"),
         ("FrozenLake-v1", {"epsilon": "greedy"}, ValueError, "epsilon: unknown schedule name 'greedy'"),
         ("FrozenLake-v1", {"gamma": 1.2}, ValueError, "gamma must be in \\[0, 1\\]; got 1.2"),
-        ("FrozenLake-v1", {"seed": -1}, TypeError, "seed must be a non-negative int"),
-        ("FrozenLake-v1", {"q0": float("nan")}, ValueError, "q0 must be finite; got nan"),
-        ("FrozenLake-v1", {"q0": "0"}, TypeError, "q0 must be a real number; got '0'"),
+        ("FrozenLake-v1", {"seed": -1}, TypeError, "seed must be a numpy.random.Generator or a non-negative int seed"),
+        ("FrozenLake-v1", {"q0": float("nan")}, ValueError, "q0 must be a finite number; got nan"),
+        ("FrozenLake-v1", {"q0": "0"}, TypeError, "q0 must be a number; got '0'"),
         ("NoSuchEnv-v0", {}, gym.error.NameNotFound, "NoSuchEnv"),
         (3, {}, TypeError, "env must be a gymnasium.Env or an environment id"),
     ],
@@ -386,7 +386,7 @@ def test_bad_input_is_named(learner, env, change, error, message):
 def test_a_negative_episode_count_is_named(learner):
     with pytest.raises(ValueError, match="n_episodes must be a non-negative integer; got -5"):
         learner("FrozenLake-v1", -5, **GOOD)
-    with pytest.raises(TypeError, match="n_episodes must be a non-negative integer; got 2.5"):
+    with pytest.raises(ValueError, match="n_episodes must be a non-negative integer; got 2.5"):
         learner("FrozenLake-v1", 2.5, **GOOD)
     assert learner("FrozenLake-v1", 0, **GOOD).episode_returns.shape == (0,)
 

@@ -517,9 +517,9 @@ def test_greedy_policy_treats_rounding_level_differences_as_ties():
     # 0.1 + 0.2 rounds to 0.30000000000000004: equal to 0.3 in exact arithmetic, so a tie
     assert greedy_policy([[0.3, 0.1 + 0.2]]).tolist() == [0]
     assert greedy_policy([[0.3, 0.1 + 0.2]], rtol=0).tolist() == [1]
-    # the tolerance scales with the values: 1e-7 apart at 1e6 is rounding, 1e-9 apart at 1 is not
-    assert greedy_policy([[1e6, 1e6 + 1e-7, 0.0]]).tolist() == [0]
-    assert greedy_policy([[1.0, 1.0 + 1e-9, 0.0]]).tolist() == [1]
+    # the tolerance scales with the values: 1e-9 apart at 1e6 is rounding, 1e-12 apart at 1 is not
+    assert greedy_policy([[1e6, 1e6 + 1e-9, 0.0]]).tolist() == [0]
+    assert greedy_policy([[1.0, 1.0 + 1e-12, 0.0]]).tolist() == [1]
     # an infinite entry does not make every action a tie
     assert greedy_policy([[0.1, -np.inf, 0.2], [-np.inf, 5.0, 5.0 + 1e-3]]).tolist() == [2, 2]
 
@@ -663,15 +663,15 @@ def test_q_wrong_shape():
 
 @pytest.mark.parametrize("tol", [0.0, -1e-3, np.nan, np.inf])
 def test_tolerance_must_be_positive(tol):
-    with pytest.raises(ValueError, match=f"tol must be > 0; got {tol!r}"):
+    with pytest.raises(ValueError, match=f"tol must be a finite number > 0; got {tol!r}"):
         value_iteration(MDP, tol=tol)
-    with pytest.raises(ValueError, match=f"tol must be > 0; got {tol!r}"):
+    with pytest.raises(ValueError, match=f"tol must be a finite number > 0; got {tol!r}"):
         policy_evaluation_iterative(MDP, np.zeros(11, dtype=int), tol=tol)
 
 
-@pytest.mark.parametrize("max_iter,error", [(0, ValueError), (-5, ValueError), (2.5, TypeError)])
+@pytest.mark.parametrize("max_iter,error", [(0, ValueError), (-5, ValueError), (2.5, ValueError)])
 def test_max_iter_must_be_a_positive_integer(max_iter, error):
-    with pytest.raises(error, match=f"max_iter must be a positive integer; got {max_iter!r}"):
+    with pytest.raises(error, match=f"max_iter must be an integer >= 1; got {max_iter!r}"):
         value_iteration(MDP, max_iter=max_iter)
-    with pytest.raises(error, match=f"max_iter must be a positive integer; got {max_iter!r}"):
+    with pytest.raises(error, match=f"max_iter must be an integer >= 1; got {max_iter!r}"):
         policy_iteration(MDP, max_iter=max_iter)

@@ -411,7 +411,9 @@ def test_not_an_env_config_or_seed():
         dqn("CartPole-v1", seed=0)
     with pytest.raises(TypeError, match="config must be a DQNConfig"):
         dqn(gym.make("CartPole-v1"), {"gamma": 0.9}, seed=0)
-    with pytest.raises(TypeError, match="seed must be a non-negative int or a numpy.random.Generator; got 'zero'"):
+    with pytest.raises(
+        TypeError, match="seed must be a numpy.random.Generator or a non-negative int seed .*; got 'zero'"
+    ):
         dqn(gym.make("CartPole-v1"), DQNConfig(total_steps=5), seed="zero")
 
 
@@ -419,15 +421,15 @@ def test_not_an_env_config_or_seed():
     ("field", "value", "error", "message"),
     [
         ("gamma", 1.5, ValueError, r"gamma must be in \[0, 1\]; got 1.5"),
-        ("lr", 0.0, ValueError, "lr must be > 0; got 0.0"),
-        ("total_steps", 0, ValueError, "total_steps must be a positive integer; got 0"),
-        ("batch_size", 0, ValueError, "batch_size must be a positive integer"),
-        ("replay_capacity", -1, ValueError, "replay_capacity must be a positive integer"),
-        ("target_update", 0, ValueError, "target_update must be a positive integer"),
+        ("lr", 0.0, ValueError, "lr must be a finite number > 0; got 0.0"),
+        ("total_steps", 0, ValueError, "total_steps must be an integer >= 1; got 0"),
+        ("batch_size", 0, ValueError, "batch_size must be an integer >= 1"),
+        ("replay_capacity", -1, ValueError, "replay_capacity must be an integer >= 1"),
+        ("target_update", 0, ValueError, "target_update must be an integer >= 1"),
         ("learning_starts", -1, ValueError, "learning_starts must be a non-negative integer; got -1"),
-        ("train_every", 2.5, TypeError, "train_every must be a positive integer; got 2.5"),
+        ("train_every", 2.5, ValueError, "train_every must be an integer >= 1; got 2.5"),
         ("epsilon_end", 1.2, ValueError, r"epsilon_end must be in \[0, 1\]"),
-        ("epsilon_decay_steps", 0, ValueError, "epsilon_decay_steps must be a positive integer"),
+        ("epsilon_decay_steps", 0, ValueError, "epsilon_decay_steps must be an integer >= 1"),
         ("loss", "l1", ValueError, r"loss must be one of \['mse', 'huber'\]; got 'l1'"),
         ("optimizer", "rmsprop", ValueError, r"optimizer must be one of \['adam', 'sgd'\]; got 'rmsprop'"),
         ("hidden", (64, 0), ValueError, "hidden must be positive integers"),
@@ -439,20 +441,20 @@ def test_bad_config_values_are_named(field, value, error, message):
 
 
 def test_replay_memory_errors():
-    with pytest.raises(ValueError, match="capacity must be a positive integer"):
+    with pytest.raises(ValueError, match="capacity must be an integer >= 1"):
         ReplayMemory(0, 2)
-    with pytest.raises(ValueError, match="obs_dim must be a positive integer"):
+    with pytest.raises(ValueError, match="obs_dim must be an integer >= 1"):
         ReplayMemory(10, 0)
     memory = ReplayMemory(10, 2)
     with pytest.raises(ValueError, match="cannot sample from an empty replay memory"):
         memory.sample(4, np.random.default_rng(0))
     fill(memory, 3)
-    with pytest.raises(ValueError, match="batch_size must be a positive integer"):
+    with pytest.raises(ValueError, match="batch_size must be an integer >= 1"):
         memory.sample(0, np.random.default_rng(0))
 
 
 def test_evaluate_rejects_a_network_of_the_wrong_shape():
     with pytest.raises(ValueError, match="net maps 3 inputs to 2 outputs; the env needs 4 -> 2"):
         evaluate(gym.make("CartPole-v1"), nn.init_mlp([3, 4, 2], rng=0))
-    with pytest.raises(ValueError, match="episodes must be a positive integer"):
+    with pytest.raises(ValueError, match="episodes must be an integer >= 1"):
         evaluate(gym.make("CartPole-v1"), nn.init_mlp([4, 4, 2], rng=0), episodes=0)

@@ -365,9 +365,9 @@ def test_bad_features_are_named():
         Features(np.zeros((1, 1, 3)), ("a", "b", "c")).q([1.0, 2.0])
     with pytest.raises(ValueError, match="w must be finite"):
         check_weights([1.0, np.nan], 2)
-    with pytest.raises(ValueError, match="n_states must be a positive integer; got 0"):
+    with pytest.raises(ValueError, match="n_states must be an integer >= 1; got 0"):
         one_hot_features(0, 2)
-    with pytest.raises(TypeError, match="n_actions must be a positive integer; got 2.5"):
+    with pytest.raises(ValueError, match="n_actions must be an integer >= 1; got 2.5"):
         one_hot_features(2, 2.5)
     with pytest.raises(ValueError, match=r"phi must have shape \(S, k\)"):
         cross_actions(np.zeros(3), 2)
@@ -455,5 +455,5 @@ def test_bad_learner_arguments_are_named():
         linear_q_learning(GridWorld(), features, 2, **{**kw, "gamma": 1.5})
     with pytest.raises(ValueError, match="n_episodes must be a non-negative integer"):
         linear_q_learning(GridWorld(), features, -1, **kw)
-    with pytest.raises(TypeError, match="seed must be a non-negative int or a numpy.random.Generator"):
+    with pytest.raises(TypeError, match="seed must be a numpy.random.Generator or a non-negative int seed"):
         linear_q_learning(GridWorld(), features, 2, **{**kw, "seed": -1})

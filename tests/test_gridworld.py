@@ -230,7 +230,7 @@ def test_errors():
         (dict(layout=[]), "layout must have at least one row"),
         (dict(terminals={"S": 1.0}), "terminal keys must be single characters other than"),
         (dict(noise=1.5), "noise must be in [0, 1]; got 1.5"),
-        (dict(reward=float("nan")), "reward must be finite"),
+        (dict(reward=float("nan")), "reward must be a finite number"),
     ],
 )
 def test_layout_errors(kwargs, message):

@@ -520,7 +520,7 @@ def test_bad_reset_options_are_rejected():
         env.reset(options={"speed": 1.0})
     with pytest.raises(ValueError, match="either"):
         env.reset(options={"state": (0.0, 0.0), "noise": 0.1})
-    with pytest.raises(ValueError, match="options\\['noise'\\] must be >= 0"):
+    with pytest.raises(ValueError, match="options\\['noise'\\] must be a finite number >= 0"):
         env.reset(options={"noise": -0.1})
 
 
@@ -529,9 +529,9 @@ def test_bad_dynamics_input_is_rejected():
         pendulum_step(np.zeros(3), np.zeros(2), 0.0)
     with pytest.raises(ValueError, match="omega contains NaN"):
         pendulum_step(0.0, np.nan, 0.0)
-    with pytest.raises(ValueError, match="dt must be > 0"):
+    with pytest.raises(ValueError, match="dt must be a finite number > 0"):
         pendulum_step(0.0, 0.0, 0.0, dt=0.0)
-    with pytest.raises(ValueError, match="substeps must be a positive integer; got 0"):
+    with pytest.raises(ValueError, match="substeps must be an integer >= 1; got 0"):
         pendulum_step(0.0, 0.0, 0.0, substeps=0)
     with pytest.raises(ValueError, match="u must be numeric"):
         pendulum_step(0.0, 0.0, "push")

@@ -484,7 +484,7 @@ def test_non_finite_data_is_rejected(bad):
     ],
 )
 def test_bad_lam_is_rejected(lam, error):
-    message = "lam must be >= 0" if error is ValueError else "lam must be a real number"
+    message = "lam must be a finite number >= 0" if error is ValueError else "lam must be a number"
     for call in (ridge, lasso_ista):
         with pytest.raises(error, match=message):
             call(X0, Y0, lam)
@@ -495,7 +495,7 @@ def test_bad_lam_is_rejected(lam, error):
 
 
 def test_negative_threshold_is_rejected():
-    with pytest.raises(ValueError, match="threshold must be >= 0"):
+    with pytest.raises(ValueError, match="threshold must be a finite number >= 0"):
         soft_threshold([1.0], -0.1)
 
 
@@ -518,7 +518,7 @@ def test_bad_method_is_rejected():
         least_squares(X0, Y0, method="qr")
 
 
-@pytest.mark.parametrize("degree,error", [(-1, ValueError), (2.5, TypeError), ("3", TypeError), (True, TypeError)])
+@pytest.mark.parametrize("degree,error", [(-1, ValueError), (2.5, ValueError), ("3", ValueError), (True, ValueError)])
 def test_bad_degree_is_rejected(degree, error):
     with pytest.raises(error, match=f"degree must be a non-negative integer; got {degree!r}"):
         polynomial_features([0.0, 1.0], degree)
@@ -538,15 +538,15 @@ def test_bad_iteration_controls_are_rejected():
         lasso_ista(X0, Y0, 1.0, w0=np.zeros(4))
     with pytest.raises(ValueError, match="w must have shape \\(3,\\)"):
         lasso_objective(X0, Y0, np.zeros(2), 1.0)
-    with pytest.raises(ValueError, match="max_iter must be a positive integer; got 0"):
+    with pytest.raises(ValueError, match="max_iter must be an integer >= 1; got 0"):
         lasso_ista(X0, Y0, 1.0, max_iter=0)
-    with pytest.raises(TypeError, match="max_iter must be a positive integer; got 10.5"):
+    with pytest.raises(ValueError, match="max_iter must be an integer >= 1; got 10.5"):
         gradient_descent(X0, Y0, max_iter=10.5)
-    with pytest.raises(ValueError, match="tol must be >= 0"):
+    with pytest.raises(ValueError, match="tol must be a finite number >= 0"):
         lasso_ista(X0, Y0, 1.0, tol=-1.0)
-    with pytest.raises(ValueError, match="tol must be >= 0"):
+    with pytest.raises(ValueError, match="tol must be a finite number >= 0"):
         lms(X0, Y0, 0.1, 5, 0, tol=-1.0)
-    with pytest.raises(ValueError, match="n_epochs must be a positive integer; got 0"):
+    with pytest.raises(ValueError, match="n_epochs must be an integer >= 1; got 0"):
         lms(X0, Y0, 0.1, 0, 0)
     with pytest.raises(ValueError, match="w0 must have shape"):
         lms(X0, Y0, 0.1, 5, 0, w0=[1.0])
@@ -554,5 +554,5 @@ def test_bad_iteration_controls_are_rejected():
 
 @pytest.mark.parametrize("rng", [None, 1.5, "seed", True, -1])
 def test_bad_rng_is_rejected(rng):
-    with pytest.raises(TypeError, match="rng must be a non-negative int or a numpy.random.Generator"):
+    with pytest.raises(TypeError, match="rng must be a numpy.random.Generator or a non-negative int seed"):
         lms(X0, Y0, 0.1, 5, rng)

@@ -637,7 +637,7 @@ def test_iterative_solver_needs_gamma_below_one():
 
 
 def test_evaluation_tolerance_must_be_positive():
-    with pytest.raises(ValueError, match="tol must be > 0"):
+    with pytest.raises(ValueError, match="tol must be a finite number > 0"):
         policy_evaluation_exact(two_state(), [0, 0], tol=0.0)
 
 
@@ -732,16 +732,16 @@ def test_modified_policy_iteration_does_not_warn_when_converged():
         modified_policy_iteration(grid_world(6, 6))
 
 
-@pytest.mark.parametrize("k,error", [(-1, ValueError), (2.5, TypeError), (True, TypeError)])
+@pytest.mark.parametrize("k,error", [(-1, ValueError), (2.5, ValueError), (True, ValueError)])
 def test_modified_policy_iteration_k_must_be_a_non_negative_integer(k, error):
     with pytest.raises(error, match=f"k must be a non-negative integer; got {k!r}"):
         modified_policy_iteration(two_state(), k=k)
 
 
 def test_modified_policy_iteration_checks_tol_max_iter_and_v0():
-    with pytest.raises(ValueError, match="tol must be > 0"):
+    with pytest.raises(ValueError, match="tol must be a finite number > 0"):
         modified_policy_iteration(two_state(), tol=0)
-    with pytest.raises(ValueError, match="max_iter must be a positive integer"):
+    with pytest.raises(ValueError, match="max_iter must be an integer >= 1"):
         modified_policy_iteration(two_state(), max_iter=0)
     with pytest.raises(ValueError, match=re.escape("v0 must have shape (S,) = (2,)")):
         modified_policy_iteration(two_state(), v0=np.zeros(3))
@@ -880,13 +880,13 @@ def test_grid_world_default_terminals_and_gamma():
 @pytest.mark.parametrize(
     "args,kwargs,message",
     [
-        ((0, 3), {}, "n_rows must be a positive integer; got 0"),
+        ((0, 3), {}, "n_rows must be an integer >= 1; got 0"),
         ((1, 1), {}, "a grid world needs at least two cells"),
         ((3, 3), {"walls": [(4, 1)]}, re.escape("wall cell (4,1) is outside the 3 x 3 grid (columns 1..3, rows 1..3)")),
         ((3, 3), {"terminals": {(0, 2): 1.0}}, re.escape("terminal cell (0,2) is outside the 3 x 3 grid")),
         ((3, 3), {"walls": [(3, 3)]}, re.escape("terminal cell (3, 3) is also a wall")),
         ((3, 3), {"noise": 1.5}, re.escape("noise must be in [0, 1]; got 1.5")),
-        ((3, 3), {"reward": np.nan}, "reward must be finite"),
+        ((3, 3), {"reward": np.nan}, "reward must be a finite number"),
     ],
 )
 def test_grid_world_errors(args, kwargs, message):
@@ -895,7 +895,7 @@ def test_grid_world_errors(args, kwargs, message):
 
 
 def test_grid_world_sizes_must_be_integers():
-    with pytest.raises(TypeError, match="n_cols must be a positive integer; got 2.5"):
+    with pytest.raises(ValueError, match="n_cols must be an integer >= 1; got 2.5"):
         grid_world(3, 2.5)
 
 
