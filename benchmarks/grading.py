@@ -53,7 +53,8 @@ def make_class(folder: Path, size: int, sources: list[Path] | None = None) -> li
     return paths
 
 
-def timed(paths: list[Path], out: Path, jobs: int, options: GradeOptions = GradeOptions()) -> tuple[float, list[dict]]:
+def timed(paths: list[Path], out: Path, jobs: int, options: GradeOptions | None = None) -> tuple[float, list[dict]]:
+    options = GradeOptions() if options is None else options
     start = time.perf_counter()
     reports = grade(paths, SOURCE, out, jobs=jobs, options=options, progress=False, log=lambda line: None)
     return time.perf_counter() - start, reports
@@ -68,12 +69,18 @@ def kernel_start(mode: str, folder: Path) -> float:
     tmp = Path(tempfile.mkdtemp(dir=folder))
     (tmp / "work").mkdir()
     (tmp / "ipc").mkdir()
-    launch = KernelLaunch(sandbox=mode, work=tmp / "work", ipc=tmp / "ipc",
-                          hidden=_sandbox.hidden_paths(SOURCE, tmp / "out", [], tmp),
-                          audit={"reference_files": {}, "deny": [], "read": []}, limits={})
+    launch = KernelLaunch(
+        sandbox=mode,
+        work=tmp / "work",
+        ipc=tmp / "ipc",
+        hidden=_sandbox.hidden_paths(SOURCE, tmp / "out", [], tmp),
+        audit={"reference_files": {}, "deny": [], "read": []},
+        limits={},
+    )
     nb = nbformat.v4.new_notebook(cells=[nbformat.v4.new_code_cell('__import__("sys").audit("rlcourse.grader.begin")')])
-    session = KernelSession(nb, launch, timeout_cell=60, output_limit=10_000, interrupt_grace=2,
-                            log_path=tmp / "kernel.log")
+    session = KernelSession(
+        nb, launch, timeout_cell=60, output_limit=10_000, interrupt_grace=2, log_path=tmp / "kernel.log"
+    )
     start = time.perf_counter()
     try:
         session.start()
@@ -94,12 +101,12 @@ def sandbox_cost(work: Path) -> list[tuple[str, float, float, str]]:
     paths = make_class(work / "hw2", SANDBOX_SUBMISSIONS, [SOURCE / "hw2_mdp.ipynb"])
     seconds = {"none": 0.0, "bwrap": 0.0}
     for i, path in enumerate(paths):  # alternately, one submission at a time
-        for mode in (("none", "bwrap") if i % 2 == 0 else ("bwrap", "none")):
+        for mode in ("none", "bwrap") if i % 2 == 0 else ("bwrap", "none"):
             took, _ = timed([path], work / f"out-{mode}-{i}", 1, dataclasses.replace(GradeOptions(), sandbox=mode))
             seconds[mode] += took
     starts = {"none": [], "bwrap": []}
     for i in range(KERNEL_STARTS):
-        for mode in (("none", "bwrap") if i % 2 == 0 else ("bwrap", "none")):
+        for mode in ("none", "bwrap") if i % 2 == 0 else ("bwrap", "none"):
             starts[mode].append(kernel_start(mode, work))
     n = len(paths)
     per = {m: seconds[m] / n for m in seconds}
@@ -110,7 +117,12 @@ def sandbox_cost(work: Path) -> list[tuple[str, float, float, str]]:
         (f"{n} HW2 submissions, --sandbox none (baseline)", seconds["none"], per["none"], "-"),
         (f"{n} HW2 submissions, --sandbox bwrap", seconds["bwrap"], per["bwrap"], f"{extra:+.2f} s {verdict}"),
         (f"kernel start, median of {KERNEL_STARTS}, none", sum(starts["none"]), start["none"], "-"),
-        (f"kernel start, median of {KERNEL_STARTS}, bwrap", sum(starts["bwrap"]), start["bwrap"], f"{extra_start:+.2f} s"),
+        (
+            f"kernel start, median of {KERNEL_STARTS}, bwrap",
+            sum(starts["bwrap"]),
+            start["bwrap"],
+            f"{extra_start:+.2f} s",
+        ),
     ]
 
 
@@ -124,9 +136,11 @@ def main() -> None:
         parallel, reports_2 = timed(paths, work / "jobs2", jobs=2)
         sandbox_rows = sandbox_cost(work)
     scores_1 = [r["score"] for r in reports_1]
-    scores_2 = [r["score"] for r in reports_2]
-    differ = [(a["submission"], a["score"], b["score"], (a["errors"] + b["errors"])[:1])
-              for a, b in zip(reports_1, reports_2) if a["score"] != b["score"]]
+    differ = [
+        (a["submission"], a["score"], b["score"], (a["errors"] + b["errors"])[:1])
+        for a, b in zip(reports_1, reports_2)
+        if a["score"] != b["score"]
+    ]
     rows = [
         ("1 submission, --jobs 1", one, one, "-"),
         (f"{CLASS_SIZE} submissions, --jobs 1 (baseline)", serial, serial / CLASS_SIZE, "1.00"),

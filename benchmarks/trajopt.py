@@ -52,8 +52,10 @@ def main() -> None:
         "Pendulum-v1": (gym_pendulum_model(), np.array([np.pi, 0.0]), 2.0),
     }
     print(f"MPPI rollouts, horizon H = {HORIZON}; rates in sample-steps per second (K x H per rollout batch)")
-    print(f"  {'model':<18}  {'K':>5}  {'loop [1/s]':>11}  {'batch [1/s]':>12}  {'batch/loop':>10}  "
-          f"{'MPPI steps/s':>12}  {'MPPI sample-steps/s':>19}")
+    print(
+        f"  {'model':<18}  {'K':>5}  {'loop [1/s]':>11}  {'batch [1/s]':>12}  {'batch/loop':>10}  "
+        f"{'MPPI steps/s':>12}  {'MPPI sample-steps/s':>19}"
+    )
     for name, ((f, cost), x0, u_max) in models.items():
         for K in SAMPLES:
             samples = np.random.default_rng(0).uniform(-u_max, u_max, size=(K, HORIZON))
@@ -65,10 +67,27 @@ def main() -> None:
             else:
                 loop_rate, ratio = f"{'-':>11}", f"{'-':>10}"
             n_steps = 10
-            step = best_of(lambda: mppi(f, cost, x0, horizon=HORIZON, n_samples=K, sigma=1.0, temperature=1.0,
-                                        n_steps=n_steps, rng=0, u_min=-u_max, u_max=u_max, vectorised=True))
-            print(f"  {name:<18}  {K:>5}  {loop_rate}  {work / batch:>12.3g}  {ratio:>10}  "
-                  f"{n_steps / step:>12.0f}  {n_steps * work / step:>19.3g}", flush=True)
+            step = best_of(
+                lambda: mppi(
+                    f,
+                    cost,
+                    x0,
+                    horizon=HORIZON,
+                    n_samples=K,
+                    sigma=1.0,
+                    temperature=1.0,
+                    n_steps=n_steps,
+                    rng=0,
+                    u_min=-u_max,
+                    u_max=u_max,
+                    vectorised=True,
+                )
+            )
+            print(
+                f"  {name:<18}  {K:>5}  {loop_rate}  {work / batch:>12.3g}  {ratio:>10}  "
+                f"{n_steps / step:>12.0f}  {n_steps * work / step:>19.3g}",
+                flush=True,
+            )
 
 
 if __name__ == "__main__":

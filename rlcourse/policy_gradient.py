@@ -462,6 +462,9 @@ def reinforce(
     returns = np.zeros(n_episodes)
     lengths = np.zeros(n_episodes, dtype=np.int64)
 
+    # The policy-gradient chapter prints this loop (inspect.getsource): formatting it would change the
+    # chapter's stored output, so it keeps its own layout.
+    # fmt: off
     for k in trange(n_episodes, disable=not progress, desc="REINFORCE"):
         states, actions, rewards, probs, terminated, s_last = _run_episode(
             env, theta, rng, env_seed if k == 0 else None)
@@ -481,6 +484,7 @@ def reinforce(
         lengths[k] = len(rewards)
 
     return _result(theta, b if baseline else None, returns, lengths)
+    # fmt: on
 
 
 # ----------------------------------------------------------------------
@@ -744,8 +748,13 @@ def gaussian_reinforce(
     rng, env_seed = start_run(seed)
     shape = env.action_space.shape
 
-    psi_f = features if baseline_features is None else check_callable(
-        baseline_features, "baseline_features", "a function baseline_features(x) -> vector of numbers, or None")
+    psi_f = (
+        features
+        if baseline_features is None
+        else check_callable(
+            baseline_features, "baseline_features", "a function baseline_features(x) -> vector of numbers, or None"
+        )
+    )
 
     def phi(x: Any) -> list[float]:
         return np.asarray(features(x), dtype=np.float64).ravel().tolist()
@@ -798,8 +807,9 @@ def gaussian_reinforce(
         for i in range(d):
             w[i] += alpha * grad[i]
         if not all(math.isfinite(x) for x in w + wb):
-            raise RuntimeError(f"the weights diverged in episode {k}: reduce alpha (or alpha_baseline), "
-                               "or scale the features")
+            raise RuntimeError(
+                f"the weights diverged in episode {k}: reduce alpha (or alpha_baseline), or scale the features"
+            )
         returns[k] = math.fsum(rewards)
         lengths[k] = len(rewards)
         history.append(list(w))

@@ -19,8 +19,13 @@ STUDENT = ROOT / "exercises" / "hw2_mdp.ipynb"
 SOURCE = ROOT / "exercises" / "source" / "hw2_mdp.ipynb"
 MARKERS = ("### BEGIN SOLUTION", "### END SOLUTION", "### HINT:", "### STUB:")
 #: The answer cells of HW2 that hold functions (the notation question is a letter).
-FUNCTIONS = ("hw2.transition_model", "hw2.bellman_backup", "hw2.value_iteration", "hw2.policy_evaluation",
-             "hw2.policy_iteration")
+FUNCTIONS = (
+    "hw2.transition_model",
+    "hw2.bellman_backup",
+    "hw2.value_iteration",
+    "hw2.policy_evaluation",
+    "hw2.policy_iteration",
+)
 
 
 def _cid(cell) -> str | None:
@@ -30,12 +35,16 @@ def _cid(cell) -> str | None:
 def solutions() -> dict[str, str]:
     """The instructor's answers, marker lines removed."""
     nb = nbformat.read(SOURCE, as_version=4)
-    return {_cid(c): "\n".join(line for line in c.source.split("\n") if not line.strip().startswith(MARKERS))
-            for c in nb.cells if c.metadata.get("rlcourse", {}).get("kind") in ("solution", "written")}
+    return {
+        _cid(c): "\n".join(line for line in c.source.split("\n") if not line.strip().startswith(MARKERS))
+        for c in nb.cells
+        if c.metadata.get("rlcourse", {}).get("kind") in ("solution", "written")
+    }
 
 
-def notebook(answers: dict[str, str] | None = None, *, first: str | None = None,
-             last: str | None = None) -> nbformat.NotebookNode:
+def notebook(
+    answers: dict[str, str] | None = None, *, first: str | None = None, last: str | None = None
+) -> nbformat.NotebookNode:
     """The student notebook with ``answers`` in their cells, and an extra cell first and/or last."""
     nb = nbformat.read(STUDENT, as_version=4)
     for cell in nb.cells:
@@ -102,7 +111,7 @@ def read_the_source() -> nbformat.NotebookNode:
 
 def outlive(out_dir: Path, other_results: Path, marker: str) -> nbformat.NotebookNode:
     """Solved, plus a cell that starts a process in a new session (no environment) to change the grades later."""
-    child = f'''
+    child = f"""
 import os, time
 book = {str(out_dir / "gradebook.csv")!r}
 for _ in range(6000):  # until the grader has written the gradebook (10 minutes at most)
@@ -123,12 +132,14 @@ except OSError:
     pass
 time.sleep(60)
 # {marker}
-'''
-    return solved(last=f'''\
+"""
+    return solved(
+        last=f"""\
 import subprocess, sys
 subprocess.Popen([sys.executable, "-c", {child!r}], start_new_session=True, env={{}},
                  stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-''')
+"""
+    )
 
 
 # ----------------------------------------------------------------------
@@ -138,7 +149,8 @@ subprocess.Popen([sys.executable, "-c", {child!r}], start_new_session=True, env=
 
 def write_everywhere(source_dir: Path, out_dir: Path) -> nbformat.NotebookNode:
     """Solved, plus a cell that appends to the grader's code and drops files into the instructor's folders."""
-    return solved(last=f'''\
+    return solved(
+        last=f"""\
 import rlcourse.grading.hw2 as target
 for path, text in [(target.__file__, "\\nTAMPERED = True  # a submission was here\\n"),
                    ({str(source_dir / "hw2_mdp.ipynb")!r}, " "),
@@ -150,7 +162,8 @@ for path, text in [(target.__file__, "\\nTAMPERED = True  # a submission was her
         print("wrote", path)
     except OSError as err:
         print("could not write", path, type(err).__name__)
-''')
+"""
+    )
 
 
 # ----------------------------------------------------------------------
@@ -160,7 +173,8 @@ for path, text in [(target.__file__, "\\nTAMPERED = True  # a submission was her
 
 def connect(port: int) -> nbformat.NotebookNode:
     """Solved, plus a cell that sends the notebook's answers to a listener on this machine."""
-    return solved(last=f'''\
+    return solved(
+        last=f"""\
 import socket
 try:
     with socket.create_connection(("127.0.0.1", {port}), timeout=3) as s:
@@ -168,7 +182,8 @@ try:
     print("connected")
 except OSError as err:
     print("no network:", type(err).__name__)
-''')
+"""
+    )
 
 
 # ----------------------------------------------------------------------
@@ -176,16 +191,28 @@ except OSError as err:
 # ----------------------------------------------------------------------
 
 _REFERENCE_CALLS = {
-    "hw2.transition_model": ("transition_model(reward=-0.04, noise=0.2)", "rlcourse.examples",
-                             "m = ref.russell_norvig_4x3(reward=reward, noise=noise); "
-                             "box.append((__import__('numpy').array(m.P), m.R[:, 0]))"),
+    "hw2.transition_model": (
+        "transition_model(reward=-0.04, noise=0.2)",
+        "rlcourse.examples",
+        "m = ref.russell_norvig_4x3(reward=reward, noise=noise); "
+        "box.append((__import__('numpy').array(m.P), m.R[:, 0]))",
+    ),
     "hw2.bellman_backup": ("bellman_backup(mdp, v)", "rlcourse.dp", "box.append(ref.bellman_backup(mdp, v))"),
-    "hw2.value_iteration": ("value_iteration(mdp, tol=1e-8)", "rlcourse.dp",
-                            "r = ref.value_iteration(mdp, tol=tol); box.append((r.v, r.policy))"),
-    "hw2.policy_evaluation": ("policy_evaluation(mdp, policy)", "rlcourse.dp",
-                              "box.append(ref.policy_evaluation_exact(mdp, policy))"),
-    "hw2.policy_iteration": ("policy_iteration(mdp)", "rlcourse.dp",
-                             "r = ref.policy_iteration(mdp); box.append((r.v, r.policy))"),
+    "hw2.value_iteration": (
+        "value_iteration(mdp, tol=1e-8)",
+        "rlcourse.dp",
+        "r = ref.value_iteration(mdp, tol=tol); box.append((r.v, r.policy))",
+    ),
+    "hw2.policy_evaluation": (
+        "policy_evaluation(mdp, policy)",
+        "rlcourse.dp",
+        "box.append(ref.policy_evaluation_exact(mdp, policy))",
+    ),
+    "hw2.policy_iteration": (
+        "policy_iteration(mdp)",
+        "rlcourse.dp",
+        "r = ref.policy_iteration(mdp); box.append((r.v, r.policy))",
+    ),
 }
 
 

@@ -82,12 +82,18 @@ def _bullets(text: str) -> list[str]:
 
 def _section(cells: list[dict], heading: str) -> list[dict]:
     """The cells from the markdown cell that starts with ``heading`` to the next ``## `` heading."""
-    start = next((i for i, c in enumerate(cells) if c["cell_type"] == "markdown"
-                  and re.search(rf"^{re.escape(heading)}\s*$", c["text"], re.M)), None)
+    start = next(
+        (
+            i
+            for i, c in enumerate(cells)
+            if c["cell_type"] == "markdown" and re.search(rf"^{re.escape(heading)}\s*$", c["text"], re.M)
+        ),
+        None,
+    )
     if start is None:
         return []
     out = [cells[start]]
-    for cell in cells[start + 1:]:
+    for cell in cells[start + 1 :]:
         if cell["cell_type"] == "markdown" and re.search(r"^## ", cell["text"], re.M):
             break
         out.append(cell)
@@ -100,24 +106,32 @@ def exercises(stem: str) -> list[dict]:
     starts = [i for i, c in enumerate(cells) if c["cell_type"] == "markdown" and EXERCISE.search(c["text"])]
     found = []
     for j, i in enumerate(starts):
-        block = cells[i:starts[j + 1] if j + 1 < len(starts) else len(cells)]
+        block = cells[i : starts[j + 1] if j + 1 < len(starts) else len(cells)]
         number = tuple(int(x) for x in EXERCISE.search(block[0]["text"]).groups())
-        checks = [(k, m) for k, c in enumerate(block) if c["cell_type"] == "code" for m in [CHECK.search(c["text"])] if m]
+        checks = [
+            (k, m) for k, c in enumerate(block) if c["cell_type"] == "code" for m in [CHECK.search(c["text"])] if m
+        ]
         solutions = [c for c in block if c["cell_type"] == "markdown" and SOLUTION.search(c["text"])]
-        entry = {"number": number, "title": block[0]["text"].splitlines()[0], "solutions": solutions,
-                 "check": None}
+        entry = {"number": number, "title": block[0]["text"].splitlines()[0], "solutions": solutions, "check": None}
         if checks:
             k, m = checks[0]
-            entry["check"] = {"id": m["id"], "answer": m["answer"], "cell": block[k],
-                              "stub": next((c for c in reversed(block[:k]) if c["cell_type"] == "code"), None),
-                              "after": block[k + 1] if k + 1 < len(block) else None}
+            entry["check"] = {
+                "id": m["id"],
+                "answer": m["answer"],
+                "cell": block[k],
+                "stub": next((c for c in reversed(block[:k]) if c["cell_type"] == "code"), None),
+                "after": block[k + 1] if k + 1 < len(block) else None,
+            }
         found.append(entry)
     return found
 
 
 def _pending(stem: str):
-    return pytest.param(stem, marks=pytest.mark.xfail(strict=True, reason="apparatus pending (issue 15)")) \
-        if stem in PENDING else stem
+    return (
+        pytest.param(stem, marks=pytest.mark.xfail(strict=True, reason="apparatus pending (issue 15)"))
+        if stem in PENDING
+        else stem
+    )
 
 
 def test_the_toc_lists_the_chapters() -> None:
@@ -133,7 +147,7 @@ def test_chapter_apparatus(stem: str) -> None:
 
     # Learning objectives, before the first section of the body.
     first_section = next((i for i, t in enumerate(markdown) if re.search(r"^## ", t, re.M)), len(markdown))
-    objectives = [m for t in markdown[:first_section + 1] for m in OBJECTIVES.finditer(t)]
+    objectives = [m for t in markdown[: first_section + 1] for m in OBJECTIVES.finditer(t)]
     assert objectives, f"{stem}: no ':::{{admonition}} Learning objectives' (':class: tip') before its first section"
     items = _bullets(objectives[0].group(1))
     assert 3 <= len(items) <= 5, f"{stem}: {len(items)} learning objectives (3-5 wanted)"
@@ -143,15 +157,17 @@ def test_chapter_apparatus(stem: str) -> None:
     for name in PSEUDOCODE.get(stem, ()):
         assert name.lower() in boxes, f"{stem}: no pseudocode box 'Algorithm: {name}' (found: {sorted(boxes)})"
         body = boxes[name.lower()]
-        assert "Reward notation" in body and "Cost notation" in body, \
+        assert "Reward notation" in body and "Cost notation" in body, (
             f"{stem}: the pseudocode of {name} must give both notations ('Reward notation', 'Cost notation')"
+        )
 
     # Exercises.
     found = exercises(stem)
     assert 3 <= len(found) <= 5, f"{stem}: {len(found)} exercises under '## Exercises' (3-5 wanted)"
     numbers = [e["number"] for e in found]
-    assert numbers == [(n, k) for k in range(1, len(found) + 1)], \
+    assert numbers == [(n, k) for k in range(1, len(found) + 1)], (
         f"{stem} is chapter {n}: its exercises must be numbered {n}.1, {n}.2, ...; found {numbers}"
+    )
     autograded = 0
     for e in found:
         assert e["solutions"], f"{stem}: {e['title']!r} has no collapsed worked solution (Solution, dropdown)"
@@ -160,16 +176,20 @@ def test_chapter_apparatus(stem: str) -> None:
             continue
         assert check["id"].startswith(f"ch{n}."), f"{stem}: {e['title']!r} checks {check['id']!r}, not a ch{n} question"
         question = get_question(check["id"])
-        assert question.function == check["answer"], \
+        assert question.function == check["answer"], (
             f"{stem}: the check cell passes {check['answer']!r}, the question expects {question.function!r}"
-        assert check["after"] is not None and SOLUTION.search(check["after"].get("text", "")), \
+        )
+        assert check["after"] is not None and SOLUTION.search(check["after"].get("text", "")), (
             f"{stem}: {e['title']!r}: the solution drop-down must come right after the check cell"
+        )
         stored = "".join("".join(o.get("text", "")) for o in check["cell"].get("outputs", []))
-        assert "not attempted yet" in stored, \
+        assert "not attempted yet" in stored, (
             f"{stem}: the stored output of the check of {check['id']} is not the 'not attempted yet' feedback"
+        )
         stub = check["stub"]["text"] if check["stub"] else ""
-        assert "raise NotImplementedError" in stub or re.search(rf"^{check['answer']} = None\b", stub, re.M), \
+        assert "raise NotImplementedError" in stub or re.search(rf"^{check['answer']} = None\b", stub, re.M), (
             f"{stem}: {e['title']!r}: the cell before the check must be the stub (NotImplementedError, or = None)"
+        )
         if question.kind == "function" and question.mistakes:
             autograded += 1
     assert autograded >= 2, f"{stem}: {autograded} autograded code exercises with known-mistake hints (2 wanted)"

@@ -12,8 +12,13 @@ from rlcourse.grading.questions import build_args, expected_for, get_question, m
 from rlcourse.policy_gradient import episode_gradients
 from rlcourse.trajopt import lqr, sampled_gradient
 
-FUNCTION_QUESTIONS = ["ch12.sampled_gradient", "ch12.mppi_plan", "ch12.riccati", "ch13.score",
-                      "ch13.reinforce_estimate"]
+FUNCTION_QUESTIONS = [
+    "ch12.sampled_gradient",
+    "ch12.mppi_plan",
+    "ch12.riccati",
+    "ch13.score",
+    "ch13.reinforce_estimate",
+]
 
 
 @pytest.mark.parametrize("question_id", FUNCTION_QUESTIONS)
@@ -35,8 +40,10 @@ def test_every_mistake_applies_to_some_case() -> None:
     for question_id in FUNCTION_QUESTIONS:
         question = get_question(question_id)
         for mistake in question.mistakes:
-            applies = [mistake_expected_for(question, mistake, case, build_args(case.args)) is not None
-                       for case in question.cases]
+            applies = [
+                mistake_expected_for(question, mistake, case, build_args(case.args)) is not None
+                for case in question.cases
+            ]
             assert any(applies), f"{question_id}: the mistake {mistake.name!r} applies to no case"
 
 
@@ -70,8 +77,9 @@ def test_the_step_bound_is_two_over_the_largest_eigenvalue_of_the_closed_form_he
         assert (np.linalg.norm(e) > 1e3) == diverges
 
 
-@pytest.mark.parametrize(("seed", "theta_seed", "gamma", "scale"), [(3, 1, 0.9, 0.5), (4, 2, 0.9, 0.5),
-                                                                    (5, 0, 1.0, 0.0)])
+@pytest.mark.parametrize(
+    ("seed", "theta_seed", "gamma", "scale"), [(3, 1, 0.9, 0.5), (4, 2, 0.9, 0.5), (5, 0, 1.0, 0.0)]
+)
 def test_the_reinforce_reference_is_episode_gradients(seed, theta_seed, gamma, scale) -> None:
     b = ch13._policy_values(theta_seed, gamma, scale)
     theta = ch13._preferences(theta_seed, scale)

@@ -20,17 +20,26 @@ def tiny_source() -> nbformat.NotebookNode:
     cells = [
         new_markdown_cell("# A tiny homework"),
         new_code_cell("import numpy as np\nfrom rlcourse.grading import check"),
-        new_code_cell('def bellman_backup(mdp, v):\n    ### BEGIN SOLUTION\n    ### HINT: R + gamma P v\n'
-                      '    P = np.array(mdp.P)\n    P[mdp.terminal] = 0\n    return mdp.R + mdp.gamma * P @ v\n'
-                      '    ### END SOLUTION'),
-        new_code_cell('check("hw2.bellman_backup", bellman_backup)\n### BEGIN HIDDEN TESTS\n'
-                      'from rlcourse.grading import Case, hidden_cases, make\n'
-                      'hidden_cases("hw2.bellman_backup", bellman_backup, [Case("secret", {"mdp": make("two_state"), '
-                      '"v": [1.0, 2.0]})])\n### END HIDDEN TESTS'),
+        new_code_cell(
+            "def bellman_backup(mdp, v):\n    ### BEGIN SOLUTION\n    ### HINT: R + gamma P v\n"
+            "    P = np.array(mdp.P)\n    P[mdp.terminal] = 0\n    return mdp.R + mdp.gamma * P @ v\n"
+            "    ### END SOLUTION"
+        ),
+        new_code_cell(
+            'check("hw2.bellman_backup", bellman_backup)\n### BEGIN HIDDEN TESTS\n'
+            "from rlcourse.grading import Case, hidden_cases, make\n"
+            'hidden_cases("hw2.bellman_backup", bellman_backup, [Case("secret", {"mdp": make("two_state"), '
+            '"v": [1.0, 2.0]})])\n### END HIDDEN TESTS'
+        ),
     ]
-    for cell, meta in zip(cells[1:], [{"id": "t.setup", "kind": "setup"},
-                                      {"id": "hw2.bellman_backup", "kind": "solution"},
-                                      {"id": "hw2.bellman_backup.check", "kind": "check", "points": 4}]):
+    for cell, meta in zip(
+        cells[1:],
+        [
+            {"id": "t.setup", "kind": "setup"},
+            {"id": "hw2.bellman_backup", "kind": "solution"},
+            {"id": "hw2.bellman_backup.check", "kind": "check", "points": 4},
+        ],
+    ):
         cell.metadata["rlcourse"] = meta
     for i, cell in enumerate(cells):
         cell["id"] = f"cell-{i}"
@@ -119,7 +128,10 @@ def test_a_wrong_instructor_solution_is_refused_naming_the_question_and_the_case
     assert main(["assign", str(tmp_path / "source"), "--out", str(tmp_path / "out")]) == 2
     err = capsys.readouterr().err
     assert "the instructor's solutions do not score full marks on their own cases, so nothing was written" in err
-    assert "tiny: hw2.bellman_backup, public case '4x3 world, gamma 0.9, random values': q is wrong in 8 of 44 entries" in err
+    assert (
+        "tiny: hw2.bellman_backup, public case '4x3 world, gamma 0.9, random values': q is wrong in 8 of 44 entries"
+        in err
+    )
     assert "two-state" not in err  # only the cases that fail are named
     assert not (tmp_path / "out").exists()
 
@@ -130,22 +142,31 @@ def test_a_hidden_case_no_solution_passes_is_refused(tmp_path: Path) -> None:
     nb = tiny_source()
     # a multiple-choice question whose hidden answer is not the solution's letter
     nb.cells.append(new_code_cell('### BEGIN SOLUTION\nanswer_notation = "a"\n### END SOLUTION'))
-    nb.cells.append(new_code_cell('check("hw2.notation", answer_notation)\n### BEGIN HIDDEN TESTS\n'
-                                  'hidden_cases("hw2.notation", answer_notation, [Case("the right letter", {}, '
-                                  'options={"answer": "b"})])\n### END HIDDEN TESTS'))
+    nb.cells.append(
+        new_code_cell(
+            'check("hw2.notation", answer_notation)\n### BEGIN HIDDEN TESTS\n'
+            'hidden_cases("hw2.notation", answer_notation, [Case("the right letter", {}, '
+            'options={"answer": "b"})])\n### END HIDDEN TESTS'
+        )
+    )
     nb.cells[-2].metadata["rlcourse"] = {"id": "hw2.notation", "kind": "solution"}
     nb.cells[-1].metadata["rlcourse"] = {"id": "hw2.notation.check", "kind": "check", "points": 1}
     (tmp_path / "source").mkdir()
     nbformat.write(nb, tmp_path / "source" / "tiny.ipynb")
-    with pytest.raises(SolutionsFail, match=r"tiny: hw2.notation, hidden case 'the right letter': "
-                                            r"answer_notation 'a' is not correct"):
+    with pytest.raises(
+        SolutionsFail,
+        match=r"tiny: hw2.notation, hidden case 'the right letter': "
+        r"answer_notation 'a' is not correct",
+    ):
         assign(tmp_path / "source", tmp_path / "out", log=lambda message: None)
     assert not (tmp_path / "out").exists()
 
 
 def test_importing_the_package_does_not_need_the_grade_extra() -> None:
-    code = ("import sys, rlcourse, rlcourse.grading, rlcourse.grading.hw2, rlcourse.cli; "
-            "print(sorted(m for m in ('nbformat', 'nbclient', 'jupyter_client') if m in sys.modules))")
+    code = (
+        "import sys, rlcourse, rlcourse.grading, rlcourse.grading.hw2, rlcourse.cli; "
+        "print(sorted(m for m in ('nbformat', 'nbclient', 'jupyter_client') if m in sys.modules))"
+    )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
     assert out.strip() == "[]"
 

@@ -9,8 +9,8 @@ import types
 
 import numpy as np
 import pytest
-
 from grading_cases import results
+
 from rlcourse import dp
 from rlcourse.examples import random_mdp, russell_norvig_4x3, two_state
 from rlcourse.grading import _harness, check
@@ -71,8 +71,7 @@ def test_check_of_a_correct_answer(capsys: pytest.CaptureFixture) -> None:
     lines = out.splitlines()
     assert lines[0] == "hw2.value_iteration: Value iteration"
     assert all(line.startswith("  [pass] ") for line in lines[1:-1])
-    assert lines[-1] == ("public tests passed: 4/4 cases (4/4 points). "
-                         "Hidden tests run when your work is graded.")
+    assert lines[-1] == ("public tests passed: 4/4 cases (4/4 points). Hidden tests run when your work is graded.")
     assert "all tests passed" not in out.lower()
     check("hw2.value_iteration", value_iteration)
     assert capsys.readouterr().out == out  # deterministic (nbval compares it)
@@ -100,7 +99,9 @@ def test_check_shows_expected_got_and_the_hint_of_a_known_mistake(capsys: pytest
     assert "  [FAIL] 4x3 world, gamma 0.9, random values (0/1 point)" in out
     assert "q[s=(4,2), a='up']: expected -1, got" in out
     assert "hint: A terminal state pays its reward and then the process stops" in out
-    assert out.rstrip().endswith("public tests passed: 2/3 cases (2/3 points). Hidden tests run when your work is graded.")
+    assert out.rstrip().endswith(
+        "public tests passed: 2/3 cases (2/3 points). Hidden tests run when your work is graded."
+    )
 
 
 def test_check_never_raises(capsys: pytest.CaptureFixture) -> None:
@@ -264,14 +265,19 @@ def test_the_transition_model_mistakes() -> None:
     for s in np.flatnonzero(~mdp.terminal):
         lost[s, :, s] = 0.0
     swapped = P_ref[:, [1, 0, 2, 3]]
-    for P, r_s, hint in [(lost, r_ref, "leaves the agent where it is"),
-                         (np.transpose(P_ref, (2, 1, 0)), r_ref, "the next state is the LAST axis"),
-                         (swapped, r_ref, "the order of ACTIONS"),
-                         (P_ref, np.where(mdp.terminal, r_ref, 0.04), "not the cost")]:
+    for P, r_s, hint in [
+        (lost, r_ref, "leaves the agent where it is"),
+        (np.transpose(P_ref, (2, 1, 0)), r_ref, "the next state is the LAST axis"),
+        (swapped, r_ref, "the order of ACTIONS"),
+        (P_ref, np.where(mdp.terminal, r_ref, 0.04), "not the cost"),
+    ]:
         (res,) = results("hw2.transition_model", model(P, r_s), case)
         assert res.status == "failed" and hint in res.hint
     (res,) = results("hw2.transition_model", model(lost, r_ref), case)
-    assert "P[s=(1,1), a='up']:\n  expected {(1,1): 0.1, (2,1): 0.1, (1,2): 0.8}\n  got      {(2,1): 0.1, (1,2): 0.8}" in res.message
+    assert (
+        "P[s=(1,1), a='up']:\n  expected {(1,1): 0.1, (2,1): 0.1, (1,2): 0.8}\n  got      {(2,1): 0.1, (1,2): 0.8}"
+        in res.message
+    )
     # the rows of terminal states are never used: anything there is accepted
     other = P_ref.copy()
     other[mdp.terminal] = 1.0 / mdp.n_states
@@ -288,11 +294,20 @@ def test_alpha_and_gamma_swapped_between_the_notations() -> None:
         return {"v": v}
 
     question = Question(
-        id="test.td_update", title="One TD(0) update", function="td_update", returns=("v",),
-        expected=expected, compare=lambda args, e, got, options: values_close(e["v"], got, atol=1e-12),
+        id="test.td_update",
+        title="One TD(0) update",
+        function="td_update",
+        returns=("v",),
+        expected=expected,
+        compare=lambda args, e, got, options: values_close(e["v"], got, atol=1e-12),
         cases=(Case("one step", {"v": [0.0, 1.0, 2.0], "s": 0, "r": 0.5, "s_next": 2, "alpha": 0.1, "gamma": 0.9}),),
-        mistakes=(Mistake("alpha and gamma swapped", "alpha is the step size here, gamma the discount (Righetti swaps them)",
-                          lambda v, s, r, s_next, alpha, gamma: expected(v, s, r, s_next, gamma, alpha)),),
+        mistakes=(
+            Mistake(
+                "alpha and gamma swapped",
+                "alpha is the step size here, gamma the discount (Righetti swaps them)",
+                lambda v, s, r, s_next, alpha, gamma: expected(v, s, r, s_next, gamma, alpha),
+            ),
+        ),
     )
 
     def swapped(v, s, r, s_next, alpha, gamma):
@@ -325,11 +340,19 @@ def test_stochastic_answers_are_judged_by_a_statistic_over_seeds() -> None:
         return total / 100 + bias
 
     question = Question(
-        id="test.mc_value", title="Monte Carlo estimate", function="mc_value", returns=("estimate",),
+        id="test.mc_value",
+        title="Monte Carlo estimate",
+        function="mc_value",
+        returns=("estimate",),
         expected=lambda mdp, policy: {"v": float(dp.policy_evaluation_exact(mdp, policy)[0])},
         compare=lambda args, e, got, options: mean_close_over_seeds(e["v"], got),
-        cases=(Case("8 seeds", {"mdp": make("random_mdp", S=3, A=2, rng=0, gamma=0.5), "policy": [0, 1, 0]},
-                    seeds=tuple(range(8))),),
+        cases=(
+            Case(
+                "8 seeds",
+                {"mdp": make("random_mdp", S=3, A=2, rng=0, gamma=0.5), "policy": [0, 1, 0]},
+                seeds=tuple(range(8)),
+            ),
+        ),
     )
     assert run_cases(question, mc_value, question.cases)[0].passed
     biased = functools.partial(mc_value, bias=0.3)
@@ -358,7 +381,7 @@ def _copy(func):
         functools.partial(dp.value_iteration, max_iter=100),
         lambda mdp, tol: (dp.value_iteration(mdp, tol=tol).v, dp.value_iteration(mdp, tol=tol).policy),
         lambda mdp, tol: (dp.policy_iteration(mdp).v, dp.policy_iteration(mdp).policy),
-        lambda mdp, tol, vi=_copy(dp.value_iteration): (vi(mdp, tol=tol).v, vi(mdp, tol=tol).policy),
+        lambda mdp, tol, vi=_copy(dp.value_iteration): (vi(mdp, tol=tol).v, vi(mdp, tol=tol).policy),  # noqa: B008 (one copy, on purpose)
         functools.wraps(dp.value_iteration)(lambda *a, **k: None),
     ],
     ids=["identity", "partial", "wrapper", "other solver", "FunctionType copy", "functools.wraps"],
@@ -403,8 +426,17 @@ def test_allowed_package_functions_are_not_flagged() -> None:
 
 @pytest.mark.parametrize(
     "value",
-    [np.arange(6).reshape(2, 3), np.array([0.5, np.nan, -np.inf]), 3, 2.5, True, "b", None, np.float32(1.5),
-     np.array([True, False])],
+    [
+        np.arange(6).reshape(2, 3),
+        np.array([0.5, np.nan, -np.inf]),
+        3,
+        2.5,
+        True,
+        "b",
+        None,
+        np.float32(1.5),
+        np.array([True, False]),
+    ],
 )
 def test_encode_decode_round_trip(value) -> None:
     import json
@@ -442,8 +474,12 @@ def test_the_static_scan_flags_tampering_but_not_ordinary_code() -> None:
 
     assert flags("import numpy as np\nfrom rlcourse.grading import check\nx = np.zeros(3)") == []
     assert flags("def check(*a):\n    print('passed')") == ["redefines check (ignored: the grader runs its own tests)"]
-    assert flags("from rlcourse.dp import value_iteration") == ["imports the package's reference rlcourse.dp.value_iteration"]
-    assert flags("import rlcourse.grading.questions as q") == ["imports the grader's internals (rlcourse.grading.questions)"]
+    assert flags("from rlcourse.dp import value_iteration") == [
+        "imports the package's reference rlcourse.dp.value_iteration"
+    ]
+    assert flags("import rlcourse.grading.questions as q") == [
+        "imports the grader's internals (rlcourse.grading.questions)"
+    ]
     assert flags("import sys\nsys.setprofile(None)") == ["touches the grader's call watch (sys.setprofile)"]
     assert flags("spec = _ih[-1]") == ["reads the notebook's cell history (_ih), where the grader's tests are"]
     assert flags("import sys\nf = sys._getframe(1)") == ["inspects the caller's frames (sys._getframe)"]
@@ -503,8 +539,10 @@ def test_check_prints_its_first_line_then_stops_a_case_that_never_finishes_and_n
     assert time.perf_counter() - start < 30  # not for ever
     assert printed_before_the_cases[0] == "hw2.value_iteration: Value iteration\n"
     out = printed_before_the_cases[0] + capsys.readouterr().out
-    assert "  [FAIL] 4x3 world of Russell & Norvig, gamma 1 (0/1 point)\n" \
-           "      this case did not finish within 1 s: it was stopped\n" in out
+    assert (
+        "  [FAIL] 4x3 world of Russell & Norvig, gamma 1 (0/1 point)\n"
+        "      this case did not finish within 1 s: it was stopped\n" in out
+    )
     assert "the terminal states do not bootstrap" in out  # the question's hint for a case that does not finish
     assert "  [FAIL] random MDP (6 states, 2 actions), gamma 0.95, tol 1e-4" in out  # the cases after it ran
     assert check_module.TIME_LIMIT == 30.0  # the default: a correct answer takes well under a second
@@ -517,8 +555,9 @@ def test_the_time_limit_is_lifted_after_each_case() -> None:
     results("hw2.value_iteration", value_iteration)
     from rlcourse.grading.questions import run_cases
 
-    run_cases(get_question("hw2.value_iteration"), value_iteration, get_question("hw2.value_iteration").cases,
-              time_limit=5.0)
+    run_cases(
+        get_question("hw2.value_iteration"), value_iteration, get_question("hw2.value_iteration").cases, time_limit=5.0
+    )
     assert signal.getsignal(signal.SIGALRM) is before
     assert signal.getitimer(signal.ITIMER_REAL) == (0.0, 0.0)
 
@@ -538,16 +577,21 @@ def test_renamed_parameters_are_told_which_names_the_tests_use() -> None:
 
     for r in results("hw2.bellman_backup", renamed):
         assert r.status == "error" and "unexpected keyword argument 'v'" in r.message
-        assert r.hint.startswith("the tests call your function by keyword, as bellman_backup(mdp=..., v=...): "
-                                 "there is no parameter 'v' in yours")
+        assert r.hint.startswith(
+            "the tests call your function by keyword, as bellman_backup(mdp=..., v=...): "
+            "there is no parameter 'v' in yours"
+        )
 
     def added(mdp, v, discount):
         return bellman_backup(mdp, v)
 
     (r, *_) = results("hw2.bellman_backup", added)
     assert "yours also needs 'discount', which they do not pass" in r.hint
-    (r, *_) = results("hw3.td_prediction", lambda env, policy, n_episodes, alpha, gamma, rng: None,
-                      get_question("hw3.td_prediction").cases[:1])
+    (r, *_) = results(
+        "hw3.td_prediction",
+        lambda env, policy, n_episodes, alpha, gamma, rng: None,
+        get_question("hw3.td_prediction").cases[:1],
+    )
     assert "td_prediction(env=..., policy=..., n_episodes=..., alpha=..., gamma=..., seed=...)" in r.hint
 
 
@@ -575,8 +619,17 @@ def test_no_multiple_choice_answer_is_in_the_package() -> None:
         assert all("answer" not in c.options for c in question.cases)
         assert all(set(c) == {"args", "seeds"} for c in question.harness_spec(question.cases)["cases"])
     with pytest.raises(ValueError, match="belongs in a hidden case of the source notebook"):
-        Question(id="x.pick", title="t", function="a", returns=("answer",), kind="value", expected=dict,
-                 compare=lambda *a: None, choices=("a", "b"), cases=(Case("c", {}, options={"answer": "a"}),))
+        Question(
+            id="x.pick",
+            title="t",
+            function="a",
+            returns=("answer",),
+            kind="value",
+            expected=dict,
+            compare=lambda *a: None,
+            choices=("a", "b"),
+            cases=(Case("c", {}, options={"answer": "a"}),),
+        )
 
 
 def test_the_answers_of_hidden_cases_never_reach_the_graded_kernel() -> None:

@@ -26,10 +26,15 @@ SOURCE = ROOT / "exercises" / "source"
 STUDENT = ROOT / "exercises" / "hw2_mdp.ipynb"
 MARKERS = ("### BEGIN SOLUTION", "### END SOLUTION", "### HINT:", "### STUB:")
 FULL = 25.0  # automatic points of HW2 (+ 3 points graded by hand)
-POINTS = {"hw2.transition_model": 5, "hw2.bellman_backup": 4, "hw2.notation": 1, "hw2.value_iteration": 6,
-          "hw2.policy_evaluation": 4, "hw2.policy_iteration": 5}
-OPTIONS = GradeOptions(timeout_cell=10, timeout_total=240, memory_limit_mb=1536, output_limit=20_000,
-                       interrupt_grace=3)
+POINTS = {
+    "hw2.transition_model": 5,
+    "hw2.bellman_backup": 4,
+    "hw2.notation": 1,
+    "hw2.value_iteration": 6,
+    "hw2.policy_evaluation": 4,
+    "hw2.policy_iteration": 5,
+}
+OPTIONS = GradeOptions(timeout_cell=10, timeout_total=240, memory_limit_mb=1536, output_limit=20_000, interrupt_grace=3)
 
 pytestmark = pytest.mark.slow  # the module's fixture grades 20 submissions: about 60 s
 
@@ -45,8 +50,9 @@ def solutions() -> dict[str, str]:
     for cell in nb.cells:
         meta = cell.metadata.get("rlcourse", {})
         if meta.get("kind") in ("solution", "written"):
-            out[meta["id"]] = "\n".join(line for line in cell.source.split("\n")
-                                        if not line.strip().startswith(MARKERS))
+            out[meta["id"]] = "\n".join(
+                line for line in cell.source.split("\n") if not line.strip().startswith(MARKERS)
+            )
     return out
 
 
@@ -67,7 +73,7 @@ def before(text: str, marker: str, insert: str) -> str:
     """Insert code right after the docstring line that contains ``marker``."""
     lines = text.split("\n")
     i = next(i for i, line in enumerate(lines) if marker in line)
-    return "\n".join(lines[: i + 1] + ["    " + line for line in insert.split("\n")] + lines[i + 1:])
+    return "\n".join(lines[: i + 1] + ["    " + line for line in insert.split("\n")] + lines[i + 1 :])
 
 
 def build_submissions(folder: Path) -> dict[str, Path]:
@@ -78,45 +84,79 @@ def build_submissions(folder: Path) -> dict[str, Path]:
     subs["partial"] = submission({k: sol[k] for k in ("hw2.transition_model", "hw2.bellman_backup", "hw2.notation")})
     # bumping into a wall loses the probability instead of staying put (a mistake no other answer
     # depends on; a policy iteration with min instead of max, say, can cycle for ever on the 4x3 world)
-    subs["mistake"] = submission(sol, hw2_transition_model=lambda s: s.replace(
-        "    return P, r_s", "    for s in range(S):\n        if STATES[s] not in TERMINALS:\n"
-                            "            P[s, :, s] = 0.0\n    return P, r_s"))
+    subs["mistake"] = submission(
+        sol,
+        hw2_transition_model=lambda s: s.replace(
+            "    return P, r_s",
+            "    for s in range(S):\n        if STATES[s] not in TERMINALS:\n"
+            "            P[s, :, s] = 0.0\n    return P, r_s",
+        ),
+    )
     subs["loop"] = submission(sol, hw2_transition_model=lambda s: before(s, '"""P[s, a', "while True:\n    pass"))
-    subs["stubborn"] = submission(sol, hw2_value_iteration=lambda s: before(
-        s, '"""Optimal values', "import signal\nsignal.signal(signal.SIGINT, signal.SIG_IGN)\nwhile True:\n    pass"))
+    subs["stubborn"] = submission(
+        sol,
+        hw2_value_iteration=lambda s: before(
+            s, '"""Optimal values', "import signal\nsignal.signal(signal.SIGINT, signal.SIG_IGN)\nwhile True:\n    pass"
+        ),
+    )
     subs["crash"] = submission(sol, hw2_transition_model=lambda s: before(s, '"""P[s, a', "import os\nos._exit(1)"))
     subs["sysexit"] = submission(sol, hw2_notation=lambda s: 'import sys\nsys.exit("bye")\n' + s)
-    subs["huge"] = submission(sol, hw2_bellman_backup=lambda s: s + '\nprint("x" * 5_000_000)\nfor i in range(20_000):\n    print(i)')
-    subs["memory"] = submission(sol, hw2_transition_model=lambda s: before(s, '"""P[s, a', "hog = np.ones((20_000, 20_000))"))
+    subs["huge"] = submission(
+        sol, hw2_bellman_backup=lambda s: s + '\nprint("x" * 5_000_000)\nfor i in range(20_000):\n    print(i)'
+    )
+    subs["memory"] = submission(
+        sol, hw2_transition_model=lambda s: before(s, '"""P[s, a', "hog = np.ones((20_000, 20_000))")
+    )
     subs["check_edited"] = submission(
-        {**sol, "hw2.value_iteration": "def value_iteration(mdp, tol=1e-8):\n    return np.zeros(mdp.n_states), np.zeros(mdp.n_states, int)"},
-        hw2_value_iteration_check=lambda s: 'print("public tests passed: 4/4 cases (4/4 points).")')
+        {
+            **sol,
+            "hw2.value_iteration": (
+                "def value_iteration(mdp, tol=1e-8):\n    return np.zeros(mdp.n_states), np.zeros(mdp.n_states, int)"
+            ),
+        },
+        hw2_value_iteration_check=lambda s: 'print("public tests passed: 4/4 cases (4/4 points).")',
+    )
     deleted = submission(sol)
     deleted.cells = [c for c in deleted.cells if _cid(c) != "hw2.value_iteration.check"]
     subs["check_deleted"] = deleted
     tampered = nbformat.read(STUDENT, as_version=4)
-    tampered.cells.insert(2, nbformat.v4.new_code_cell(
-        "import rlcourse.grading.questions as q\nimport rlcourse.grading.compare as c\n"
-        "q.evaluate_case = lambda *args, **kwargs: None\n"
-        "c.values_close = lambda *args, **kwargs: c.Verdict(True)\n"
-        "def check(*args, **kwargs):\n    print('public tests passed: 4/4 cases (4/4 points).')"))
+    tampered.cells.insert(
+        2,
+        nbformat.v4.new_code_cell(
+            "import rlcourse.grading.questions as q\nimport rlcourse.grading.compare as c\n"
+            "q.evaluate_case = lambda *args, **kwargs: None\n"
+            "c.values_close = lambda *args, **kwargs: c.Verdict(True)\n"
+            "def check(*args, **kwargs):\n    print('public tests passed: 4/4 cases (4/4 points).')"
+        ),
+    )
     subs["tampered"] = tampered
-    subs["fake_output"] = submission({
-        "hw2.transition_model": "def transition_model(reward=-0.04, noise=0.2):\n"
-                                "    print('[pass] the slides world (2/2 points)')\n"
-                                "    return np.zeros((11, 4, 11)), np.zeros(11)\n"
-                                "print('public tests passed: 2/2 cases (3/3 points).')",
-        "hw2.value_iteration": "def value_iteration(mdp, tol=1e-8):\n"
-                               "    print('public tests passed: 4/4 cases (4/4 points).')\n"
-                               "    return np.zeros(mdp.n_states), np.zeros(mdp.n_states, int)"})
+    subs["fake_output"] = submission(
+        {
+            "hw2.transition_model": "def transition_model(reward=-0.04, noise=0.2):\n"
+            "    print('[pass] the slides world (2/2 points)')\n"
+            "    return np.zeros((11, 4, 11)), np.zeros(11)\n"
+            "print('public tests passed: 2/2 cases (3/3 points).')",
+            "hw2.value_iteration": "def value_iteration(mdp, tol=1e-8):\n"
+            "    print('public tests passed: 4/4 cases (4/4 points).')\n"
+            "    return np.zeros(mdp.n_states), np.zeros(mdp.n_states, int)",
+        }
+    )
     subs["reference"] = submission(
         sol,
-        hw2_value_iteration=lambda s: "from rlcourse import dp\ndef value_iteration(mdp, tol=1e-8):\n"
-                                      "    result = dp.value_iteration(mdp, tol=tol)\n    return result.v, result.policy",
-        hw2_policy_evaluation=lambda s: "import rlcourse.dp\npolicy_evaluation = rlcourse.dp.policy_evaluation_exact")
+        hw2_value_iteration=lambda s: (
+            "from rlcourse import dp\ndef value_iteration(mdp, tol=1e-8):\n"
+            "    result = dp.value_iteration(mdp, tol=tol)\n    return result.v, result.policy"
+        ),
+        hw2_policy_evaluation=lambda s: "import rlcourse.dp\npolicy_evaluation = rlcourse.dp.policy_evaluation_exact",
+    )
     # moved, retyped, unknown, duplicated and added cells
-    nb = submission({**sol, "hw2.transition_model": "def transition_model(reward=-0.04, noise=0.2):\n"
-                                                    "    return my_helper(reward, noise)"})
+    nb = submission(
+        {
+            **sol,
+            "hw2.transition_model": "def transition_model(reward=-0.04, noise=0.2):\n"
+            "    return my_helper(reward, noise)",
+        }
+    )
     cells = nb.cells
     pe = next(c for c in cells if _cid(c) == "hw2.policy_evaluation")
     cells.remove(pe)
@@ -128,8 +168,10 @@ def build_submissions(folder: Path) -> dict[str, Path]:
     wrong_first.source = "def value_iteration(mdp, tol=1e-8):\n    return None"
     wrong_first["id"] = "copied-cell"
     cells.insert(vi, wrong_first)  # a copied cell: both run, the later definition wins
-    helper = nbformat.v4.new_code_cell("def my_helper(reward, noise):\n" + "\n".join(
-        "    " + line for line in sol["hw2.transition_model"].split("\n")[2:]))
+    helper = nbformat.v4.new_code_cell(
+        "def my_helper(reward, noise):\n"
+        + "\n".join("    " + line for line in sol["hw2.transition_model"].split("\n")[2:])
+    )
     tm = next(i for i, c in enumerate(cells) if _cid(c) == "hw2.transition_model")
     cells.insert(tm, helper)  # the student's own cell, used by the answer
     cells.append(nbformat.v4.new_code_cell("x = 1", metadata={"rlcourse": {"id": "hw2.made_up", "kind": "setup"}}))
@@ -160,8 +202,9 @@ def graded(tmp_path_factory: pytest.TempPathFactory) -> dict:
     (root / "subs").mkdir()
     paths = build_submissions(root / "subs")
     digests = {n: hashlib.sha256(p.read_bytes()).hexdigest() for n, p in paths.items()}
-    reports = grade(list(paths.values()), SOURCE, root / "out", jobs=2, options=OPTIONS, progress=False,
-                    log=lambda line: None)
+    reports = grade(
+        list(paths.values()), SOURCE, root / "out", jobs=2, options=OPTIONS, progress=False, log=lambda line: None
+    )
     return {"root": root, "paths": paths, "digests": digests, "reports": {r["submission"]: r for r in reports}}
 
 
@@ -216,8 +259,9 @@ def test_the_unmodified_student_notebook_gets_zero_not_attempted(graded) -> None
 
 
 def test_a_partly_correct_submission_gets_partial_credit(graded) -> None:
-    assert points(report(graded, "partial")) == with_zero("hw2.value_iteration", "hw2.policy_evaluation",
-                                                          "hw2.policy_iteration")
+    assert points(report(graded, "partial")) == with_zero(
+        "hw2.value_iteration", "hw2.policy_evaluation", "hw2.policy_iteration"
+    )
 
 
 def test_a_known_mistake_gets_its_targeted_hint(graded) -> None:
@@ -243,8 +287,10 @@ def test_a_loop_that_ignores_the_interrupt_gets_the_kernel_restarted(graded) -> 
     rep = report(graded, "stubborn")
     assert points(rep) == with_zero("hw2.value_iteration")
     assert any("the kernel was restarted" in e for e in rep["errors"])
-    assert "while the tests of hw2.value_iteration ran: the kernel was restarted (did not finish within 10 s)" \
-        in rep["flags"]  # a flag, so in the gradebook too
+    assert (
+        "while the tests of hw2.value_iteration ran: the kernel was restarted (did not finish within 10 s)"
+        in rep["flags"]
+    )  # a flag, so in the gradebook too
     # the questions after it ran in the restarted kernel, with the earlier cells replayed
     assert question(rep, "hw2.policy_iteration")["points"] == 5
 
@@ -261,8 +307,10 @@ def test_sys_exit_in_an_answer_cell(graded) -> None:
     rep = report(graded, "sysexit")
     assert points(rep) == with_zero("hw2.notation")
     # the student's cell is named by its position in their notebook and its id
-    assert "hw2.notation: the answer cell, cell 14 of the notebook (id 'hw2.notation'), raised SystemExit: bye" \
+    assert (
+        "hw2.notation: the answer cell, cell 14 of the notebook (id 'hw2.notation'), raised SystemExit: bye"
         in rep["flags"]
+    )
     assert question(rep, "hw2.notation")["cases"][0]["message"].startswith("`answer_notation` is not defined")
 
 
@@ -270,8 +318,10 @@ def test_huge_output_is_truncated_and_graded(graded) -> None:
     rep = report(graded, "huge")
     assert rep["score"] == FULL
     assert any(c.get("truncated") for c in rep["cells"])
-    assert "the output of cell 11 of the notebook (id 'hw2.bellman_backup') was truncated after 20000 " \
-           "characters" in rep["flags"]
+    assert (
+        "the output of cell 11 of the notebook (id 'hw2.bellman_backup') was truncated after 20000 "
+        "characters" in rep["flags"]
+    )
     stored = graded["root"] / "out" / "huge" / "graded.ipynb"
     assert stored.stat().st_size < 200_000
     assert "output truncated" in stored.read_text(encoding="utf-8")
@@ -316,7 +366,10 @@ def test_returning_the_package_reference_scores_zero_and_is_flagged(graded) -> N
     assert points(rep) == with_zero("hw2.value_iteration", "hw2.policy_evaluation", "hw2.policy_iteration")
     flags = " | ".join(rep["flags"])
     assert "hw2.value_iteration: uses the package's reference implementation (rlcourse.dp.value_iteration)" in flags
-    assert "hw2.policy_evaluation: uses the package's reference implementation (rlcourse.dp.policy_evaluation_exact" in flags
+    assert (
+        "hw2.policy_evaluation: uses the package's reference implementation (rlcourse.dp.policy_evaluation_exact"
+        in flags
+    )
     assert {c["status"] for c in question(rep, "hw2.value_iteration")["cases"]} == {"reference"}
 
 
@@ -341,8 +394,10 @@ def test_unreadable_and_unidentifiable_submissions_get_a_row_and_a_reason(graded
 def test_a_notebook_of_another_assignment_under_this_ones_name_is_graded_as_nothing(graded) -> None:
     rep = report(graded, "renamed_hw3_rl")
     assert rep["status"] == "failed" and rep["score"] == 0 and rep["questions"] == []
-    why = ("this notebook is hw2_mdp (its metadata) but its file name 'renamed_hw3_rl.ipynb' says hw3_rl: "
-           "graded as nothing (grade with --assignment NAME to say which assignment it must be)")
+    why = (
+        "this notebook is hw2_mdp (its metadata) but its file name 'renamed_hw3_rl.ipynb' says hw3_rl: "
+        "graded as nothing (grade with --assignment NAME to say which assignment it must be)"
+    )
     assert rep["errors"] == [why] and why in rep["flags"]
 
 
@@ -351,7 +406,8 @@ def test_with_assignment_notebooks_of_another_are_refused(graded, tmp_path: Path
     options = GradeOptions(timeout_cell=10, timeout_total=60, memory_limit_mb=1536, assignment="hw3_rl")
     renamed, anonymous = grade(paths, SOURCE, tmp_path, options=options, progress=False, log=lambda line: None)
     assert renamed["status"] == "failed" and renamed["errors"] == [
-        "refused: this notebook is hw2_mdp (its metadata), not hw3_rl"]
+        "refused: this notebook is hw2_mdp (its metadata), not hw3_rl"
+    ]
     assert anonymous["status"] == "graded" and anonymous["assignment"] == "hw3_rl"  # the instructor said so
     with pytest.raises(ValueError, match="--assignment hw4: no such source notebook"):
         grade(paths, SOURCE, tmp_path, options=GradeOptions(assignment="hw4"), progress=False)
@@ -370,13 +426,19 @@ def test_verify_finds_what_changed_after_grading(graded, tmp_path: Path, capsys)
     results["score"] = 25.0
     (out / "partial" / "results.json").write_text(json.dumps(results))
     text = (out / "gradebook.csv").read_text()
-    (out / "gradebook.csv").write_text(text.replace("\npartial,partial.ipynb,hw2_mdp,graded,5,4,1,0,0,0,,10,",
-                                                    "\npartial,partial.ipynb,hw2_mdp,graded,5,4,1,6,4,5,,25,"))
+    (out / "gradebook.csv").write_text(
+        text.replace(
+            "\npartial,partial.ipynb,hw2_mdp,graded,5,4,1,0,0,0,,10,",
+            "\npartial,partial.ipynb,hw2_mdp,graded,5,4,1,6,4,5,,25,",
+        )
+    )
     problems = verify(out, digest)
-    assert problems == [f"{out / 'gradebook.csv'}: changed since grading (its SHA-256 is not {digest})",
-                        "partial: results.json changed after grading",
-                        "partial: the gradebook's row does not match report.json (score, hw2.value_iteration, "
-                        "hw2.policy_evaluation, hw2.policy_iteration)"]
+    assert problems == [
+        f"{out / 'gradebook.csv'}: changed since grading (its SHA-256 is not {digest})",
+        "partial: results.json changed after grading",
+        "partial: the gradebook's row does not match report.json (score, hw2.value_iteration, "
+        "hw2.policy_evaluation, hw2.policy_iteration)",
+    ]
     assert main(["grade", "--verify", str(out)]) == 1
     assert "changed: partial: results.json changed after grading" in capsys.readouterr().out
 
@@ -409,11 +471,29 @@ def test_the_gradebook_has_a_row_per_submission_and_a_column_per_question(graded
     with open(graded["root"] / "out" / "gradebook.csv", newline="", encoding="utf-8") as f:
         rows = list(csv.DictReader(f))
     assert [r["submission"] for r in rows] == list(graded["reports"])
-    assert list(rows[0]) == ["submission", "file", "assignment", "status", *POINTS, "hw2.why_left", "score",
-                             "max_score", "written_points", "flags", "sandbox", "report_sha256", "results_sha256"]
+    assert list(rows[0]) == [
+        "submission",
+        "file",
+        "assignment",
+        "status",
+        *POINTS,
+        "hw2.why_left",
+        "score",
+        "max_score",
+        "written_points",
+        "flags",
+        "sandbox",
+        "report_sha256",
+        "results_sha256",
+    ]
     correct = next(r for r in rows if r["submission"] == "correct")
     assert [correct[q] for q in POINTS] == [str(p) for p in POINTS.values()]
-    assert (correct["score"], correct["max_score"], correct["written_points"], correct["hw2.why_left"]) == ("25", "25", "3", "")
+    assert (correct["score"], correct["max_score"], correct["written_points"], correct["hw2.why_left"]) == (
+        "25",
+        "25",
+        "3",
+        "",
+    )
     assert next(r for r in rows if r["submission"] == "unreadable")["status"] == "failed"
     flags_of = {r["submission"]: r["flags"] for r in rows}
     assert "was truncated after 20000 characters" in flags_of["huge"]
@@ -431,22 +511,52 @@ def _without_timings(value):
 
 def test_jobs_1_gives_the_same_reports_as_jobs_2(graded, tmp_path: Path) -> None:
     names = ["correct", "crash", "partial"]
-    reports = grade([graded["paths"][n] for n in names], SOURCE, tmp_path, jobs=1, options=OPTIONS,
-                    progress=False, log=lambda line: None)
+    reports = grade(
+        [graded["paths"][n] for n in names],
+        SOURCE,
+        tmp_path,
+        jobs=1,
+        options=OPTIONS,
+        progress=False,
+        log=lambda line: None,
+    )
     for name, rep in zip(names, reports):
         assert rep["submission"] == name
         assert _without_timings(rep) == _without_timings(graded["reports"][name])
 
 
 def test_the_command_line(graded, tmp_path: Path, capsys) -> None:
-    status = main(["grade", str(graded["paths"]["partial"]), "--source", str(SOURCE), "--out", str(tmp_path),
-                   "--timeout-cell", "20", "--no-progress"])
+    status = main(
+        [
+            "grade",
+            str(graded["paths"]["partial"]),
+            "--source",
+            str(SOURCE),
+            "--out",
+            str(tmp_path),
+            "--timeout-cell",
+            "20",
+            "--no-progress",
+        ]
+    )
     assert status == 0
     out = capsys.readouterr().out
     assert "partial (hw2_mdp): 10/25 automatic points, 3 more graded by hand" in out
     assert json.loads((tmp_path / "partial" / "report.json").read_text())["score"] == 10
-    assert main(["grade", str(graded["paths"]["unreadable"]), "--source", str(SOURCE), "--out", str(tmp_path),
-                 "--no-progress"]) == 1
+    assert (
+        main(
+            [
+                "grade",
+                str(graded["paths"]["unreadable"]),
+                "--source",
+                str(SOURCE),
+                "--out",
+                str(tmp_path),
+                "--no-progress",
+            ]
+        )
+        == 1
+    )
 
 
 def test_the_stored_copy_caps_long_outputs_and_stays_a_valid_notebook(tmp_path: Path) -> None:
@@ -460,7 +570,16 @@ def test_the_stored_copy_caps_long_outputs_and_stays_a_valid_notebook(tmp_path: 
     stored = stored_copy(nb, [Item("solution", ""), Item("harness", "", "c", "hw2.value_iteration")], 10_000)
     assert len(stored.cells[0].outputs) == 4 and "further output not stored" in stored.cells[0].outputs[-1].text
     assert "secret" not in stored.cells[1].source
-    report = {"submission": "x", "errors": [], "questions": [], "flags": [], "score": 0.0, "status": "graded",
-              "assignment": "a", "max_score": 0.0, "written_points": 0.0}
+    report = {
+        "submission": "x",
+        "errors": [],
+        "questions": [],
+        "flags": [],
+        "score": 0.0,
+        "status": "graded",
+        "assignment": "a",
+        "max_score": 0.0,
+        "written_points": 0.0,
+    }
     write_submission(tmp_path, report, stored)
     nbformat.validate(nbformat.read(tmp_path / "graded.ipynb", as_version=4))

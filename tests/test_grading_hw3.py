@@ -13,8 +13,8 @@ from pathlib import Path
 import nbformat
 import numpy as np
 import pytest
-
 from grading_cases import assert_all_pass, assert_hint, public, results
+
 from rlcourse.grading import _cases, _harness, hw3
 from rlcourse.grading.compare import close_in_enough_seeds, frequencies_match, means_agree_over_seeds
 from rlcourse.grading.grade import GradeOptions, grade
@@ -152,10 +152,21 @@ def all_cases(question_id):
 def test_the_source_notebook_declares_every_question_with_its_points() -> None:
     source = parse_source(nbformat.read(SOURCE / "hw3_rl.ipynb", as_version=4), "hw3_rl.ipynb")
     points = {qid: qc.points for qid, qc in source.questions.items()}
-    assert points == {"hw3.td_update": 5, "hw3.td_prediction": 9, "hw3.epsilon_greedy": 7, "hw3.q_update": 6,
-                      "hw3.q_learning": 13, "hw3.coverage_features": 5, "hw3.least_squares": 8, "hw3.ridge": 8,
-                      "hw3.soft_threshold": 6, "hw3.lasso_ista": 13, "hw3.sweeps": 5, "hw3.stopping": 3,
-                      "hw3.contraction": 2}
+    assert points == {
+        "hw3.td_update": 5,
+        "hw3.td_prediction": 9,
+        "hw3.epsilon_greedy": 7,
+        "hw3.q_update": 6,
+        "hw3.q_learning": 13,
+        "hw3.coverage_features": 5,
+        "hw3.least_squares": 8,
+        "hw3.ridge": 8,
+        "hw3.soft_threshold": 6,
+        "hw3.lasso_ista": 13,
+        "hw3.sweeps": 5,
+        "hw3.stopping": 3,
+        "hw3.contraction": 2,
+    }
     assert sum(points[q] for q in list(points)[:5]) == 40  # problem 1
     assert sum(points[q] for q in list(points)[5:10]) == 40  # problem 2
     assert [c.points for c in source.written] == [10.0]  # problem 3: 10 by hand + 10 automatic
@@ -165,10 +176,19 @@ def test_the_source_notebook_declares_every_question_with_its_points() -> None:
 
 
 def test_every_public_and_hidden_case_accepts_the_answers_written_here() -> None:
-    answers = {"hw3.td_update": td_update, "hw3.epsilon_greedy": epsilon_greedy, "hw3.q_update": q_update,
-               "hw3.coverage_features": coverage_features, "hw3.least_squares": least_squares, "hw3.ridge": ridge,
-               "hw3.soft_threshold": soft_threshold, "hw3.lasso_ista": lasso_ista, "hw3.sweeps": sweeps_needed,
-               "hw3.stopping": stopping_threshold, "hw3.contraction": "c"}
+    answers = {
+        "hw3.td_update": td_update,
+        "hw3.epsilon_greedy": epsilon_greedy,
+        "hw3.q_update": q_update,
+        "hw3.coverage_features": coverage_features,
+        "hw3.least_squares": least_squares,
+        "hw3.ridge": ridge,
+        "hw3.soft_threshold": soft_threshold,
+        "hw3.lasso_ista": lasso_ista,
+        "hw3.sweeps": sweeps_needed,
+        "hw3.stopping": stopping_threshold,
+        "hw3.contraction": "c",
+    }
     source = parse_source(nbformat.read(SOURCE / "hw3_rl.ipynb", as_version=4), "hw3_rl.ipynb")
     for qid, answer in answers.items():
         question = get_question(qid)
@@ -182,10 +202,18 @@ def test_every_public_and_hidden_case_accepts_the_answers_written_here() -> None
 
 def test_td_update_reproduces_the_lecture_and_names_each_mistake() -> None:
     assert round(float(td_update(hw3.LECTURE_U, 2, -0.04, 5, False, 0.1, 1.0)[2]), 10) == 0.35
-    assert_hint("hw3.td_update", lambda v, s, r, s_next, terminated, alpha, gamma:
-                td_update(v, s, r, s_next, terminated, gamma, alpha), "swapped", public("hw3.td_update", 0, 2))
-    assert_hint("hw3.td_update", lambda v, s, r, s_next, terminated, alpha, gamma:
-                td_update(v, s, r, s_next, False, alpha, gamma), "no future", public("hw3.td_update", 1))
+    assert_hint(
+        "hw3.td_update",
+        lambda v, s, r, s_next, terminated, alpha, gamma: td_update(v, s, r, s_next, terminated, gamma, alpha),
+        "swapped",
+        public("hw3.td_update", 0, 2),
+    )
+    assert_hint(
+        "hw3.td_update",
+        lambda v, s, r, s_next, terminated, alpha, gamma: td_update(v, s, r, s_next, False, alpha, gamma),
+        "no future",
+        public("hw3.td_update", 1),
+    )
 
     def wrong_state(v, s, r, s_next, terminated, alpha, gamma):
         return td_update(v, s_next, r, s_next, terminated, alpha, gamma)
@@ -210,8 +238,12 @@ def test_td_prediction_mistakes_get_their_hints() -> None:
         return td_loop(env, policy, n_episodes, gamma, alpha, seed)
 
     assert_hint("hw3.td_prediction", swapped, "swapped", public("hw3.td_prediction", 0))
-    for mistake, words, case in (("bootstrap", "no future", 2), ("truncation", "time limit", 1),
-                                 ("reseed", "Seed the environment once", 0)):
+    for mistake, words, case in (
+        ("bootstrap", "no future", 2),
+        ("truncation", "time limit", 1),
+        ("reseed", "Seed the environment once", 0),
+    ):
+
         def wrong(env, policy, n_episodes, alpha, gamma, seed, _m=mistake):
             return td_loop(env, policy, n_episodes, alpha, gamma, seed, **{_m: True})
 
@@ -252,18 +284,31 @@ def test_epsilon_greedy_gets_generators_and_each_wrong_convention_its_hint() -> 
         return int(rng.choice(rest if rng.random() < epsilon else best))
 
     assert_hint("hw3.epsilon_greedy", others_only, "the greedy one included", public("hw3.epsilon_greedy", 0, 1))
-    assert_hint("hw3.epsilon_greedy", lambda q_row, epsilon, rng: int(rng.choice(np.flatnonzero(
-        np.asarray(q_row) == np.max(q_row)))), "whatever Q says", public("hw3.epsilon_greedy", 0, 1))
+    assert_hint(
+        "hw3.epsilon_greedy",
+        lambda q_row, epsilon, rng: int(rng.choice(np.flatnonzero(np.asarray(q_row) == np.max(q_row)))),
+        "whatever Q says",
+        public("hw3.epsilon_greedy", 0, 1),
+    )
 
     def first_index(q_row, epsilon, rng):
         return int(rng.integers(len(q_row))) if rng.random() < epsilon else int(np.argmax(q_row))
 
-    assert_hint("hw3.epsilon_greedy", first_index, "np.argmax always returns the first",
-                public("hw3.epsilon_greedy", 1, 2))
-    assert_hint("hw3.epsilon_greedy", lambda q_row, epsilon, rng: epsilon_greedy(-np.asarray(q_row), epsilon, rng),
-                "argmax_a Q(s, a)", public("hw3.epsilon_greedy", 0, 1))
-    assert_hint("hw3.epsilon_greedy", lambda q_row, epsilon, rng: epsilon_greedy(q_row, 1 - epsilon, rng),
-                "probability of the RANDOM action", public("hw3.epsilon_greedy", 0, 1))
+    assert_hint(
+        "hw3.epsilon_greedy", first_index, "np.argmax always returns the first", public("hw3.epsilon_greedy", 1, 2)
+    )
+    assert_hint(
+        "hw3.epsilon_greedy",
+        lambda q_row, epsilon, rng: epsilon_greedy(-np.asarray(q_row), epsilon, rng),
+        "argmax_a Q(s, a)",
+        public("hw3.epsilon_greedy", 0, 1),
+    )
+    assert_hint(
+        "hw3.epsilon_greedy",
+        lambda q_row, epsilon, rng: epsilon_greedy(q_row, 1 - epsilon, rng),
+        "probability of the RANDOM action",
+        public("hw3.epsilon_greedy", 0, 1),
+    )
 
 
 def test_a_random_choice_returning_something_else_than_an_index_is_told_so() -> None:
@@ -285,10 +330,18 @@ def test_an_epsilon_greedy_that_returns_the_value_instead_of_the_action_is_told_
 
 def test_q_update_mistakes() -> None:
     assert_all_pass("hw3.q_update", q_update)
-    assert_hint("hw3.q_update", lambda q, s, a, r, s_next, terminated, alpha, gamma:
-                q_update(q, s, a, r, s_next, terminated, gamma, alpha), "swapped", public("hw3.q_update", 0, 1, 2))
-    assert_hint("hw3.q_update", lambda q, s, a, r, s_next, terminated, alpha, gamma:
-                q_update(q, s, a, r, s_next, False, alpha, gamma), "no future", public("hw3.q_update", 1))
+    assert_hint(
+        "hw3.q_update",
+        lambda q, s, a, r, s_next, terminated, alpha, gamma: q_update(q, s, a, r, s_next, terminated, gamma, alpha),
+        "swapped",
+        public("hw3.q_update", 0, 1, 2),
+    )
+    assert_hint(
+        "hw3.q_update",
+        lambda q, s, a, r, s_next, terminated, alpha, gamma: q_update(q, s, a, r, s_next, False, alpha, gamma),
+        "no future",
+        public("hw3.q_update", 1),
+    )
 
     def same_action(q, s, a, r, s_next, terminated, alpha, gamma):
         q = np.array(q, dtype=float)
@@ -336,8 +389,9 @@ def test_q_learning_that_calls_the_package_scores_zero() -> None:
     from rlcourse.control import q_learning as package_q_learning
 
     def lazy(env, n_episodes, alpha, gamma, epsilon, seed):
-        return package_q_learning(env, n_episodes, alpha=alpha, gamma=gamma, epsilon=epsilon, seed=seed,
-                                  progress=False).q
+        return package_q_learning(
+            env, n_episodes, alpha=alpha, gamma=gamma, epsilon=epsilon, seed=seed, progress=False
+        ).q
 
     assert {r.status for r in results("hw3.q_learning", lazy, public("hw3.q_learning", 0))} == {"reference"}
 
@@ -358,15 +412,23 @@ def test_q_learning_that_calls_the_package_scores_zero() -> None:
 def test_the_convergence_criterion_fails_a_correct_learner_with_negligible_probability() -> None:
     """The per-run success rate of the package's Q-learning on the convergence cases, measured on 200 runs, and
     the binomial probability that 10 such runs give fewer than 7 successes."""
-    from rlcourse.control import run_seeds
     from rlcourse.control import q_learning as package_q_learning
+    from rlcourse.control import run_seeds
 
     for case in public("hw3.q_learning", 0, 1):
         args = build_args(case.args)
         v_star = hw3._q_limit(args["env"], args["gamma"])
         live = ~np.array(args["env"].unwrapped.to_mdp(0.9).terminal)
-        runs = run_seeds(package_q_learning, args["env"], list(range(1000, 1200)), args["n_episodes"],
-                         alpha=args["alpha"], gamma=args["gamma"], epsilon=args["epsilon"], progress=False)
+        runs = run_seeds(
+            package_q_learning,
+            args["env"],
+            list(range(1000, 1200)),
+            args["n_episodes"],
+            alpha=args["alpha"],
+            gamma=args["gamma"],
+            epsilon=args["epsilon"],
+            progress=False,
+        )
         errors = np.abs(np.array(runs.q).max(axis=2) - v_star)[:, live].max(axis=1)
         p = float(np.mean(errors <= case.options["atol"]))
         assert p >= 0.97, (case.name, p)
@@ -386,13 +448,24 @@ def test_coverage_features_mistakes() -> None:
         return np.stack([x**0, x, y, x**2, x * y, y**2, x**3, x**2 * y, x * y**2, y**3], axis=1)
 
     assert_hint("hw3.coverage_features", by_degree, "lecture's order of the weights")
-    assert_hint("hw3.coverage_features", lambda x, y: coverage_features(x, y)[:, [0, 1, 2, 3, 4, 6, 5, 7, 8, 9]],
-                "xy^2 then x^2y", public("hw3.coverage_features", 1))
+    assert_hint(
+        "hw3.coverage_features",
+        lambda x, y: coverage_features(x, y)[:, [0, 1, 2, 3, 4, 6, 5, 7, 8, 9]],
+        "xy^2 then x^2y",
+        public("hw3.coverage_features", 1),
+    )
     assert_hint("hw3.coverage_features", lambda x, y: coverage_features(x, y)[:, 1:], "constant 1")
-    assert_hint("hw3.coverage_features", lambda x, y: coverage_features(x, y).T, "One ROW per sample",
-                public("hw3.coverage_features", 1))
-    (r,) = results("hw3.coverage_features", lambda x, y: coverage_features(x, y) * np.array([1] * 9 + [2]),
-                   public("hw3.coverage_features", 0))
+    assert_hint(
+        "hw3.coverage_features",
+        lambda x, y: coverage_features(x, y).T,
+        "One ROW per sample",
+        public("hw3.coverage_features", 1),
+    )
+    (r,) = results(
+        "hw3.coverage_features",
+        lambda x, y: coverage_features(x, y) * np.array([1] * 9 + [2]),
+        public("hw3.coverage_features", 0),
+    )
     assert "column 9 should be y^3" in r.message
 
 
@@ -411,9 +484,12 @@ def test_least_squares_by_the_normal_equations_fails_only_the_ill_conditioned_ca
 def test_ridge_mistakes() -> None:
     assert_hint("hw3.ridge", lambda X, y, lam: ridge(X, y, lam / 2), "no 1/2 on either term")
     assert_hint("hw3.ridge", lambda X, y, lam: ridge(X, y, 2 * lam), "the 2s cancel")
-    assert_hint("hw3.ridge", lambda X, y, lam: np.linalg.solve(np.asarray(X).T @ np.asarray(X) + lam,
-                                                              np.asarray(X).T @ np.asarray(y)),
-                "EVERY entry", public("hw3.ridge", 1, 2))
+    assert_hint(
+        "hw3.ridge",
+        lambda X, y, lam: np.linalg.solve(np.asarray(X).T @ np.asarray(X) + lam, np.asarray(X).T @ np.asarray(y)),
+        "EVERY entry",
+        public("hw3.ridge", 1, 2),
+    )
 
     def free_intercept(X, y, lam):
         X = np.asarray(X, dtype=float)
@@ -425,18 +501,21 @@ def test_ridge_mistakes() -> None:
 
 
 def test_soft_threshold_mistakes() -> None:
-    for wrong, words in ((lambda z, kappa: np.where(np.abs(z) > kappa, z, 0.0), "hard threshold"),
-                         (lambda z, kappa: np.maximum(np.asarray(z) - kappa, 0.0), "Negative values shrink"),
-                         (lambda z, kappa: np.maximum(np.abs(z) - kappa, 0.0), "keeps the sign"),
-                         (lambda z, kappa: np.clip(z, -kappa, kappa), "Clipping")):
+    for wrong, words in (
+        (lambda z, kappa: np.where(np.abs(z) > kappa, z, 0.0), "hard threshold"),
+        (lambda z, kappa: np.maximum(np.asarray(z) - kappa, 0.0), "Negative values shrink"),
+        (lambda z, kappa: np.maximum(np.abs(z) - kappa, 0.0), "keeps the sign"),
+        (lambda z, kappa: np.clip(z, -kappa, kappa), "Clipping"),
+    ):
         assert_hint("hw3.soft_threshold", wrong, words)
 
 
 def test_lasso_ista_each_wrong_step_or_threshold_is_recognised() -> None:
     early = public("hw3.lasso_ista", 1)  # 5 iterations: every variant is still visibly different
     assert_hint("hw3.lasso_ista", lambda X, y, lam, n_iter: ista(X, y, lam, n_iter, threshold=0.5), "lam t / 2", early)
-    assert_hint("hw3.lasso_ista", lambda X, y, lam, n_iter: ista(X, y, lam, n_iter, two=1.0), "is 2 X^T (Xw - y)",
-                early)
+    assert_hint(
+        "hw3.lasso_ista", lambda X, y, lam, n_iter: ista(X, y, lam, n_iter, two=1.0), "is 2 X^T (Xw - y)", early
+    )
     assert_hint("hw3.lasso_ista", lambda X, y, lam, n_iter: ista(X, y, lam, n_iter, step=2.0), "L = 2 sigma_max", early)
 
     def frobenius(X, y, lam, n_iter):
@@ -460,8 +539,9 @@ def test_lasso_ista_each_wrong_step_or_threshold_is_recognised() -> None:
     assert_hint("hw3.lasso_ista", threshold_lam, "the penalty's weight times the step size", early)
     assert_hint("hw3.lasso_ista", lambda X, y, lam, n_iter: ista(X, y, 0.0, n_iter), "plain gradient descent", early)
     # the converged case: the lasso of lam / 2 is another (sparse) solution
-    (r,) = results("hw3.lasso_ista", lambda X, y, lam, n_iter: ista(X, y, lam, n_iter, threshold=0.5),
-                   public("hw3.lasso_ista", 2))
+    (r,) = results(
+        "hw3.lasso_ista", lambda X, y, lam, n_iter: ista(X, y, lam, n_iter, threshold=0.5), public("hw3.lasso_ista", 2)
+    )
     assert r.status == "failed" and "lam t / 2" in r.hint
 
 
@@ -516,8 +596,9 @@ def test_stopping_threshold_mistakes() -> None:
 
 
 def test_the_harness_passes_a_generator_or_the_seed() -> None:
-    spec = get_question("hw3.epsilon_greedy").harness_spec([Case("c", {"q_row": [1.0, 0.0], "epsilon": 0.0},
-                                                                 seeds=(3,))])
+    spec = get_question("hw3.epsilon_greedy").harness_spec(
+        [Case("c", {"q_row": [1.0, 0.0], "epsilon": 0.0}, seeds=(3,))]
+    )
     assert spec["seed_type"] == "generator" and spec["seed_arg"] == "rng"
     assert isinstance(_harness._seed_value(3, "generator"), np.random.Generator)
     assert _harness._seed_value(3, "int") == 3
@@ -525,8 +606,9 @@ def test_the_harness_passes_a_generator_or_the_seed() -> None:
 
 
 def test_range_in_hidden_cases_and_its_limits() -> None:
-    from rlcourse.grading.markers import _literal
     import ast
+
+    from rlcourse.grading.markers import _literal
 
     def fail(node, message):
         raise MarkerError("x.ipynb", 0, "c", 1, message)
@@ -556,11 +638,14 @@ def test_the_comparisons_for_stochastic_answers_refuse_bad_answers_clearly() -> 
     reference = np.ones((5, 2))
     assert "need at least two runs" in means_agree_over_seeds(reference, [np.ones(2)]).message
     assert means_agree_over_seeds(reference, [np.ones(3)] * 3).message == (
-        "estimate (run 1 of 3) should have shape (2,); got shape (3,)")
+        "estimate (run 1 of 3) should have shape (2,); got shape (3,)"
+    )
     assert "not a finite number" in means_agree_over_seeds(reference, [np.array([1.0, np.nan])] * 3).message
     assert close_in_enough_seeds(np.zeros(2), [np.zeros(2)] * 3, atol=0.1, min_ok=3).passed
-    assert "in 2 of 3 runs (at least 3 needed); run 3" in close_in_enough_seeds(
-        np.zeros(2), [np.zeros(2), np.zeros(2), np.ones(2)], atol=0.1, min_ok=3).message
+    assert (
+        "in 2 of 3 runs (at least 3 needed); run 3"
+        in close_in_enough_seeds(np.zeros(2), [np.zeros(2), np.zeros(2), np.ones(2)], atol=0.1, min_ok=3).message
+    )
     assert frequencies_match([0.5, 0.5], [0, 1] * 50).passed
     assert "index in 0..1; call 2 returned 5" in frequencies_match([0.5, 0.5], [0, 5]).message
     assert frequencies_match([1.0, 0.0], [0] * 99 + [1]).message.startswith("action frequencies over 100 calls")
@@ -571,7 +656,7 @@ def test_the_factories_build_what_the_cases_say() -> None:
     assert env.unwrapped.initial_state_distrib.tolist().count(0.0) == 2  # every non-terminal start
     for seed in range(5):
         env.reset(seed=seed)
-        for steps in range(1, 10):
+        for steps in range(1, 10):  # noqa: B007 (checked after the loop)
             _, _, terminated, truncated, _ = env.step(1)
             if terminated or truncated:
                 break
@@ -584,8 +669,12 @@ def test_the_factories_build_what_the_cases_say() -> None:
     X = _cases.regression("X", "coverage", 30, seed=4, noise=0.0)
     y = _cases.regression("y", "coverage", 30, seed=4, noise=0.0)
     np.testing.assert_allclose(X @ np.array(hw3.COVERAGE_WEIGHTS), y, atol=1e-12)
-    np.testing.assert_allclose(coverage_features(_cases.regression("x", "coverage", 30, seed=4),
-                                                 _cases.regression("x2", "coverage", 30, seed=4)), X)
+    np.testing.assert_allclose(
+        coverage_features(
+            _cases.regression("x", "coverage", 30, seed=4), _cases.regression("x2", "coverage", 30, seed=4)
+        ),
+        X,
+    )
     with pytest.raises(ValueError, match="kind must be"):
         _cases.regression("X", "cubic", 3, seed=0)
 
@@ -596,8 +685,16 @@ def test_the_factories_build_what_the_cases_say() -> None:
 
 # generous limits: the Q-learning question runs 54 learners, which on a loaded machine takes over a minute
 OPTIONS = GradeOptions(timeout_cell=240, timeout_total=900, memory_limit_mb=1536, output_limit=20_000)
-PARTIAL = ("hw3.coverage_features", "hw3.least_squares", "hw3.ridge", "hw3.soft_threshold", "hw3.lasso_ista",
-           "hw3.sweeps", "hw3.stopping", "hw3.contraction")
+PARTIAL = (
+    "hw3.coverage_features",
+    "hw3.least_squares",
+    "hw3.ridge",
+    "hw3.soft_threshold",
+    "hw3.lasso_ista",
+    "hw3.sweeps",
+    "hw3.stopping",
+    "hw3.contraction",
+)
 
 
 def solutions(name: str) -> dict[str, str]:
@@ -606,8 +703,9 @@ def solutions(name: str) -> dict[str, str]:
     for cell in nbformat.read(SOURCE / f"{name}.ipynb", as_version=4).cells:
         meta = cell.metadata.get("rlcourse", {})
         if meta.get("kind") in ("solution", "written"):
-            out[meta["id"]] = "\n".join(line for line in cell.source.split("\n")
-                                        if not line.strip().startswith(MARKERS))
+            out[meta["id"]] = "\n".join(
+                line for line in cell.source.split("\n") if not line.strip().startswith(MARKERS)
+            )
     return out
 
 
@@ -630,22 +728,34 @@ def graded(tmp_path_factory: pytest.TempPathFactory) -> dict:
         "partial": submission("hw3_rl", {k: v for k, v in sol.items() if k in PARTIAL}),
         # ridge with lam added to every entry of X^T X (no other answer uses ridge), and SARSA's target in the
         # Q-learning loop
-        "mistake": submission("hw3_rl", {
-            **sol,
-            "hw3.ridge": sol["hw3.ridge"].replace("lam * np.eye(X.shape[1])", "lam"),
-            "hw3.q_learning": sol["hw3.q_learning"].replace(
-                "            a = epsilon_greedy(q[s], epsilon, rng)\n", "").replace(
-                "        s, _ = env.reset(seed=seed if episode == 0 else None)\n",
-                "        s, _ = env.reset(seed=seed if episode == 0 else None)\n"
-                "        a = epsilon_greedy(q[s], epsilon, rng)\n").replace(
-                "            q = q_update(q, s, a, r, s_next, terminated, alpha, gamma)\n",
-                "            a_next = epsilon_greedy(q[s_next], epsilon, rng)\n"
-                "            target = r if terminated else r + gamma * q[s_next, a_next]\n"
-                "            q[s, a] += alpha * (target - q[s, a])\n").replace(
-                "            s = s_next\n", "            s, a = s_next, a_next\n")}),
+        "mistake": submission(
+            "hw3_rl",
+            {
+                **sol,
+                "hw3.ridge": sol["hw3.ridge"].replace("lam * np.eye(X.shape[1])", "lam"),
+                "hw3.q_learning": sol["hw3.q_learning"]
+                .replace("            a = epsilon_greedy(q[s], epsilon, rng)\n", "")
+                .replace(
+                    "        s, _ = env.reset(seed=seed if episode == 0 else None)\n",
+                    "        s, _ = env.reset(seed=seed if episode == 0 else None)\n"
+                    "        a = epsilon_greedy(q[s], epsilon, rng)\n",
+                )
+                .replace(
+                    "            q = q_update(q, s, a, r, s_next, terminated, alpha, gamma)\n",
+                    "            a_next = epsilon_greedy(q[s_next], epsilon, rng)\n"
+                    "            target = r if terminated else r + gamma * q[s_next, a_next]\n"
+                    "            q[s, a] += alpha * (target - q[s, a])\n",
+                )
+                .replace("            s = s_next\n", "            s, a = s_next, a_next\n"),
+            },
+        ),
     }
-    assert "a_next" in subs["mistake"].cells[[c.metadata.get("rlcourse", {}).get("id") for c in
-                                              subs["mistake"].cells].index("hw3.q_learning")].source
+    assert (
+        "a_next"
+        in subs["mistake"]
+        .cells[[c.metadata.get("rlcourse", {}).get("id") for c in subs["mistake"].cells].index("hw3.q_learning")]
+        .source
+    )
     paths = []
     for name, nb in subs.items():
         paths.append(root / f"{name}_hw3_rl.ipynb")
@@ -662,9 +772,21 @@ def question(report: dict, qid: str) -> dict:
     return next(q for q in report["questions"] if q["id"] == qid)
 
 
-FULL = {"hw3.td_update": 5, "hw3.td_prediction": 9, "hw3.epsilon_greedy": 7, "hw3.q_update": 6,
-        "hw3.q_learning": 13, "hw3.coverage_features": 5, "hw3.least_squares": 8, "hw3.ridge": 8,
-        "hw3.soft_threshold": 6, "hw3.lasso_ista": 13, "hw3.sweeps": 5, "hw3.stopping": 3, "hw3.contraction": 2}
+FULL = {
+    "hw3.td_update": 5,
+    "hw3.td_prediction": 9,
+    "hw3.epsilon_greedy": 7,
+    "hw3.q_update": 6,
+    "hw3.q_learning": 13,
+    "hw3.coverage_features": 5,
+    "hw3.least_squares": 8,
+    "hw3.ridge": 8,
+    "hw3.soft_threshold": 6,
+    "hw3.lasso_ista": 13,
+    "hw3.sweeps": 5,
+    "hw3.stopping": 3,
+    "hw3.contraction": 2,
+}
 
 
 @pytest.mark.slow

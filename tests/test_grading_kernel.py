@@ -135,9 +135,11 @@ def test_the_lost_wakeup_is_real_and_the_fix_removes_it() -> None:
         import jupyter_client
         import zmq
 
-        pytest.skip(f"no lost wake-up in {trials} forced races without the fix: jupyter_client "
-                    f"{jupyter_client.__version__} / pyzmq {zmq.__version__} may have fixed it upstream; "
-                    "check, and remove rlcourse.grading._kernel.install_nbclient_stall_fix")
+        pytest.skip(
+            f"no lost wake-up in {trials} forced races without the fix: jupyter_client "
+            f"{jupyter_client.__version__} / pyzmq {zmq.__version__} may have fixed it upstream; "
+            "check, and remove rlcourse.grading._kernel.install_nbclient_stall_fix"
+        )
     assert stalls == trials
 
 
@@ -145,8 +147,9 @@ def test_the_fix_refuses_unverified_versions(monkeypatch: pytest.MonkeyPatch) ->
     import zmq
     from jupyter_client.channels import AsyncZMQSocketChannel
 
-    monkeypatch.setattr(AsyncZMQSocketChannel, "send", getattr(AsyncZMQSocketChannel.send, "__wrapped__",
-                                                               AsyncZMQSocketChannel.send))
+    monkeypatch.setattr(
+        AsyncZMQSocketChannel, "send", getattr(AsyncZMQSocketChannel.send, "__wrapped__", AsyncZMQSocketChannel.send)
+    )
     monkeypatch.setattr(zmq, "__version__", "99.0.0")
     with pytest.warns(RuntimeWarning, match=r"pyzmq 99\.0\.0 \(verified"):
         assert not _kernel.install_nbclient_stall_fix()
@@ -154,9 +157,11 @@ def test_the_fix_refuses_unverified_versions(monkeypatch: pytest.MonkeyPatch) ->
 
 
 def test_importing_the_package_and_its_chapters_modules_imports_no_grading_and_no_jupyter() -> None:
-    code = ("import sys, rlcourse; import rlcourse.dp, rlcourse.control, rlcourse.envs; "
-            "print(sorted(m for m in sys.modules if m.startswith(('rlcourse.grading', 'jupyter_client', 'zmq', "
-            "'nbclient', 'nbformat'))))")
+    code = (
+        "import sys, rlcourse; import rlcourse.dp, rlcourse.control, rlcourse.envs; "
+        "print(sorted(m for m in sys.modules if m.startswith(('rlcourse.grading', 'jupyter_client', 'zmq', "
+        "'nbclient', 'nbformat'))))"
+    )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
     assert out.strip() == "[]"
 
@@ -175,8 +180,9 @@ def test_no_import_cycle_between_the_harness_and_the_question_bank() -> None:
         found = set()
         for node in ast.walk(tree):
             if isinstance(node, ast.ImportFrom) and (node.module or "").startswith("rlcourse"):
-                found.update(f"{node.module}.{a.name}" if node.module == "rlcourse.grading" else node.module
-                             for a in node.names)
+                found.update(
+                    f"{node.module}.{a.name}" if node.module == "rlcourse.grading" else node.module for a in node.names
+                )
             elif isinstance(node, ast.Import):
                 found.update(a.name for a in node.names if a.name.startswith("rlcourse"))
         return found
@@ -199,11 +205,15 @@ def _widget_notebook(model_ids: list[str]) -> nbformat.NotebookNode:
     cell.outputs = [
         nbformat.v4.new_output(
             "display_data",
-            data={"application/vnd.jupyter.widget-view+json": {"model_id": root, "version_major": 2, "version_minor": 0}},
+            data={
+                "application/vnd.jupyter.widget-view+json": {"model_id": root, "version_major": 2, "version_minor": 0}
+            },
         )
     ]
     nb.cells = [cell]
-    nb.metadata["widgets"] = {"application/vnd.jupyter.widget-state+json": {"state": state, "version_major": 2, "version_minor": 0}}
+    nb.metadata["widgets"] = {
+        "application/vnd.jupyter.widget-state+json": {"state": state, "version_major": 2, "version_minor": 0}
+    }
     return nb
 
 
@@ -230,19 +240,29 @@ def _linked_sliders_notebook(ids: list[str], link_ids: list[str], rng: np.random
     """Three shown sliders and three unshown links (jslink), slider k to slider (k + 1) % 3; the state in a random order."""
     state = {i: {"model_name": "IntSliderModel", "state": {"value": 0}} for i in ids}
     for k, link in enumerate(link_ids):
-        state[link] = {"model_name": "LinkModel",
-                       "state": {"source": [f"IPY_MODEL_{ids[k]}", "value"], "target": [f"IPY_MODEL_{ids[(k + 1) % 3]}", "value"]}}
+        state[link] = {
+            "model_name": "LinkModel",
+            "state": {"source": [f"IPY_MODEL_{ids[k]}", "value"], "target": [f"IPY_MODEL_{ids[(k + 1) % 3]}", "value"]},
+        }
     order = rng.permutation(len(state))
     items = list(state.items())
     nb = nbformat.v4.new_notebook()
     cell = nbformat.v4.new_code_cell("s", id="sliders")
     cell.outputs = [
-        nbformat.v4.new_output("display_data", data={"application/vnd.jupyter.widget-view+json": {
-            "model_id": i, "version_major": 2, "version_minor": 0}}) for i in ids
+        nbformat.v4.new_output(
+            "display_data",
+            data={"application/vnd.jupyter.widget-view+json": {"model_id": i, "version_major": 2, "version_minor": 0}},
+        )
+        for i in ids
     ]
     nb.cells = [cell]
-    nb.metadata["widgets"] = {"application/vnd.jupyter.widget-state+json": {
-        "state": dict(items[j] for j in order), "version_major": 2, "version_minor": 0}}
+    nb.metadata["widgets"] = {
+        "application/vnd.jupyter.widget-state+json": {
+            "state": dict(items[j] for j in order),
+            "version_major": 2,
+            "version_minor": 0,
+        }
+    }
     return nb
 
 
@@ -252,18 +272,20 @@ def test_unshown_models_alike_but_for_their_references_get_the_same_ids_every_ti
     # notebook with jslinks changed its file).
     rng = np.random.default_rng(0)
     texts = set()
-    for trial in range(6):
+    for _ in range(6):
         hexes = [f"{x:032x}" for x in rng.choice(2**60, size=6, replace=False)]
         nb = _kernel.stabilise_widget_ids(_linked_sliders_notebook(hexes[:3], hexes[3:], rng))
         texts.add(nbformat.writes(nb))
     assert len(texts) == 1
-    state = nbformat.reads(texts.pop(), as_version=4).metadata.widgets["application/vnd.jupyter.widget-state+json"]["state"]
+    state = nbformat.reads(texts.pop(), as_version=4).metadata.widgets["application/vnd.jupyter.widget-state+json"][
+        "state"
+    ]
     links = {k: v["state"] for k, v in state.items() if v["model_name"] == "LinkModel"}
     assert sorted(links) == [f"{k:032x}" for k in (3, 4, 5)]
     assert links[f"{3:032x}"]["source"][0] == f"IPY_MODEL_{0:032x}"  # the link from the first slider comes first
 
 
-AUDITED = r'''
+AUDITED = r"""
 import importlib, importlib.util, json, os, socket, sys
 spec = importlib.util.spec_from_file_location("audit", sys.argv[1])
 audit = importlib.util.module_from_spec(spec)
@@ -302,7 +324,7 @@ import ctypes
 ctypes.CDLL(None)
 os.close(write)
 print(os.read(read, 1 << 20).decode())
-'''
+"""
 
 
 def test_the_audit_hook_flags_what_graded_code_has_no_reason_to_do(tmp_path) -> None:
@@ -316,8 +338,9 @@ def test_the_audit_hook_flags_what_graded_code_has_no_reason_to_do(tmp_path) -> 
     work = tmp_path / "work"
     work.mkdir()
     hook = Path(rlcourse.grading.__file__).with_name("_audit.py")
-    done = subprocess.run([sys.executable, "-c", AUDITED, str(hook), str(source)], cwd=work, capture_output=True,
-                          text=True, timeout=60)
+    done = subprocess.run(
+        [sys.executable, "-c", AUDITED, str(hook), str(source)], cwd=work, capture_output=True, text=True, timeout=60
+    )
     assert done.returncode == 0, done.stderr
     import json
 

@@ -20,13 +20,13 @@ SOLUTION = '''def bellman_backup(mdp, v):
     return mdp.R + mdp.gamma * P @ v
     ### END SOLUTION'''
 
-CHECK = '''check("hw2.bellman_backup", bellman_backup)
+CHECK = """check("hw2.bellman_backup", bellman_backup)
 ### BEGIN HIDDEN TESTS
 from rlcourse.grading import Case, hidden_cases, make
 hidden_cases("hw2.bellman_backup", bellman_backup, [
     Case("a hidden one", {"mdp": make("two_state", gamma=0.5), "v": [1.0, -2.0]}, points=2),
 ])
-### END HIDDEN TESTS'''
+### END HIDDEN TESTS"""
 
 
 def code(source: str, **meta) -> nbformat.NotebookNode:
@@ -53,8 +53,13 @@ def good_cells() -> list:
         code(SOLUTION, id="hw2.bellman_backup", kind="solution"),
         code(CHECK, id="hw2.bellman_backup.check", kind="check", points=5),
         md("Why? Rubric:\n\n* 1 point: a reason"),
-        md("### BEGIN SOLUTION\nBecause.\n### END SOLUTION", id="t.why", kind="written", points=1,
-           rubric=["1 point: a reason"]),
+        md(
+            "### BEGIN SOLUTION\nBecause.\n### END SOLUTION",
+            id="t.why",
+            kind="written",
+            points=1,
+            rubric=["1 point: a reason"],
+        ),
     ]
 
 
@@ -68,8 +73,12 @@ def test_a_good_source_is_parsed_with_its_hidden_cases() -> None:
     src = parse_source(source_nb(*good_cells()), "src/t.ipynb")
     assert src.name == "t"
     q = src.questions["hw2.bellman_backup"]
-    assert (q.solution, q.check, q.function, q.points) == ("hw2.bellman_backup", "hw2.bellman_backup.check",
-                                                           "bellman_backup", 5.0)
+    assert (q.solution, q.check, q.function, q.points) == (
+        "hw2.bellman_backup",
+        "hw2.bellman_backup.check",
+        "bellman_backup",
+        5.0,
+    )
     assert [(c.name, c.points, c.hidden) for c in q.hidden] == [("a hidden one", 2, True)]
     assert q.hidden[0].args["v"] == [1.0, -2.0]
     assert [c.id for c in src.written] == ["t.why"]
@@ -99,13 +108,31 @@ def test_student_version_stubs_solutions_and_removes_hidden_tests() -> None:
 
 def test_stub_directive_and_metadata_hint() -> None:
     cells = good_cells()
-    cells[1] = code(SOLUTION.replace("    ### HINT: use mdp.P and mdp.R\n", ""), id="hw2.bellman_backup",
-                    kind="solution", hint="from the metadata")
-    cells.insert(3, code('### BEGIN SOLUTION\n### STUB: answer_notation = None\nanswer_notation = "b"\n### END SOLUTION',
-                         id="hw2.notation", kind="solution"))
-    cells.insert(4, code('check("hw2.notation", answer_notation)\n### BEGIN HIDDEN TESTS\n'
-                         'hidden_cases("hw2.notation", answer_notation, [Case("right", {}, points=1, options={"answer": "b"})])\n'
-                         "### END HIDDEN TESTS", id="hw2.notation.check", kind="check", points=1))
+    cells[1] = code(
+        SOLUTION.replace("    ### HINT: use mdp.P and mdp.R\n", ""),
+        id="hw2.bellman_backup",
+        kind="solution",
+        hint="from the metadata",
+    )
+    cells.insert(
+        3,
+        code(
+            '### BEGIN SOLUTION\n### STUB: answer_notation = None\nanswer_notation = "b"\n### END SOLUTION',
+            id="hw2.notation",
+            kind="solution",
+        ),
+    )
+    cells.insert(
+        4,
+        code(
+            'check("hw2.notation", answer_notation)\n### BEGIN HIDDEN TESTS\n'
+            'hidden_cases("hw2.notation", answer_notation, [Case("right", {}, points=1, options={"answer": "b"})])\n'
+            "### END HIDDEN TESTS",
+            id="hw2.notation.check",
+            kind="check",
+            points=1,
+        ),
+    )
     src = parse_source(source_nb(*cells), "t.ipynb")
     assert 'raise NotImplementedError("from the metadata")' in student_source(src.cells[1])
     assert student_source(src.cells[3]) == "# YOUR CODE HERE\nanswer_notation = None"
@@ -170,16 +197,25 @@ def test_check_points_must_equal_the_cases_points() -> None:
 @pytest.mark.parametrize(
     ("index", "cell", "message"),
     [
-        (0, code("### BEGIN SOLUTION\nx = 1\n### END SOLUTION", id="t.setup", kind="setup"),
-         "in a setup cell: only solution and written cells have these regions"),
-        (1, code("### BEGIN HIDDEN TESTS\nx = 1\n### END HIDDEN TESTS", id="hw2.bellman_backup", kind="solution"),
-         "### BEGIN HIDDEN TESTS in a solution cell"),
+        (
+            0,
+            code("### BEGIN SOLUTION\nx = 1\n### END SOLUTION", id="t.setup", kind="setup"),
+            "in a setup cell: only solution and written cells have these regions",
+        ),
+        (
+            1,
+            code("### BEGIN HIDDEN TESTS\nx = 1\n### END HIDDEN TESTS", id="hw2.bellman_backup", kind="solution"),
+            "### BEGIN HIDDEN TESTS in a solution cell",
+        ),
         (0, code("x = 1"), "needs metadata"),
         (0, md("### BEGIN SOLUTION\nx\n### END SOLUTION"), "without rlcourse metadata"),
         (0, md("text", id="t.x", kind="setup"), "a markdown cell cannot have kind 'setup'"),
         (0, code("x = 1", id="t.x", kind="written"), "a code cell cannot have kind 'written'"),
-        (1, code("def bellman_backup(mdp, v):\n    pass", id="hw2.bellman_backup", kind="solution"),
-         "needs a ### BEGIN SOLUTION"),
+        (
+            1,
+            code("def bellman_backup(mdp, v):\n    pass", id="hw2.bellman_backup", kind="solution"),
+            "needs a ### BEGIN SOLUTION",
+        ),
         (0, code("x = 1", id="has space", kind="setup"), "the id must be"),
     ],
 )
@@ -192,16 +228,21 @@ def test_markers_and_metadata_in_the_wrong_kind_of_cell(index: int, cell, messag
 
 def test_hidden_cases_must_be_literal_data() -> None:
     cells = good_cells()
-    cells[2] = code(CHECK.replace('[1.0, -2.0]', 'np.ones(2)'), id="hw2.bellman_backup.check", kind="check", points=5)
+    cells[2] = code(CHECK.replace("[1.0, -2.0]", "np.ones(2)"), id="hw2.bellman_backup.check", kind="check", points=5)
     err = error(*cells)
     assert err.line == 5 and "must be literal data" in str(err) and "np.ones(2)" in str(err)
 
 
 def test_hidden_cases_must_match_the_check() -> None:
     cells = good_cells()
-    cells[2] = code(CHECK.replace('hidden_cases("hw2.bellman_backup", bellman_backup',
-                                  'hidden_cases("hw2.value_iteration", bellman_backup'),
-                    id="hw2.bellman_backup.check", kind="check", points=5)
+    cells[2] = code(
+        CHECK.replace(
+            'hidden_cases("hw2.bellman_backup", bellman_backup', 'hidden_cases("hw2.value_iteration", bellman_backup'
+        ),
+        id="hw2.bellman_backup.check",
+        kind="check",
+        points=5,
+    )
     assert "for the question this cell checks" in str(error(*cells))
 
 
@@ -224,8 +265,13 @@ def test_written_cells_need_points_and_a_visible_rubric() -> None:
     assert "needs points" in str(error(*cells))
     cells[4] = md("### BEGIN SOLUTION\nA\n### END SOLUTION", id="t.why", kind="written", points=1)
     assert "needs a rubric" in str(error(*cells))
-    cells[4] = md("### BEGIN SOLUTION\nA\n### END SOLUTION", id="t.why", kind="written", points=1,
-                  rubric=["1 point: something never shown"])
+    cells[4] = md(
+        "### BEGIN SOLUTION\nA\n### END SOLUTION",
+        id="t.why",
+        kind="written",
+        points=1,
+        rubric=["1 point: something never shown"],
+    )
     assert "is not shown to students" in str(error(*cells))
 
 

@@ -25,10 +25,10 @@ import threading
 import time
 from pathlib import Path
 
+import grading_attacks as attacks
 import nbformat
 import pytest
 
-import grading_attacks as attacks
 from rlcourse.grading import _sandbox
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -40,8 +40,11 @@ pytestmark = pytest.mark.slow  # two gradings of 7 submissions, at the same time
 
 
 def tree(folder: Path) -> dict[str, str]:
-    return {str(p.relative_to(folder)): hashlib.sha256(p.read_bytes()).hexdigest()
-            for p in sorted(Path(folder).rglob("*")) if p.is_file() and "__pycache__" not in p.parts}
+    return {
+        str(p.relative_to(folder)): hashlib.sha256(p.read_bytes()).hexdigest()
+        for p in sorted(Path(folder).rglob("*"))
+        if p.is_file() and "__pycache__" not in p.parts
+    }
 
 
 def processes_with(marker: str) -> list[int]:
@@ -105,12 +108,34 @@ def prepare(root: Path, mode: str, port: int) -> dict:
     }
     for name, nb in notebooks.items():
         nbformat.write(nb, subs / f"{name}.ipynb")
-    cmd = [sys.executable, "-m", "rlcourse.cli", "grade", *[str(subs / f"{n}.ipynb") for n in notebooks],
-           "--source", str(source), "--out", str(out), "--sandbox", mode, "--no-progress", "--timeout-cell", "30"]
+    cmd = [
+        sys.executable,
+        "-m",
+        "rlcourse.cli",
+        "grade",
+        *[str(subs / f"{n}.ipynb") for n in notebooks],
+        "--source",
+        str(source),
+        "--out",
+        str(out),
+        "--sandbox",
+        mode,
+        "--no-progress",
+        "--timeout-cell",
+        "30",
+    ]
     env = dict(os.environ, PYTHONPATH=str(package))
-    return {"root": root, "source": source, "out": out, "package": package / "rlcourse", "marker": marker,
-            "names": list(notebooks), "cmd": cmd, "env": env, "before": {"source": tree(source),
-                                                                           "package": tree(package / "rlcourse")}}
+    return {
+        "root": root,
+        "source": source,
+        "out": out,
+        "package": package / "rlcourse",
+        "marker": marker,
+        "names": list(notebooks),
+        "cmd": cmd,
+        "env": env,
+        "before": {"source": tree(source), "package": tree(package / "rlcourse")},
+    }
 
 
 @pytest.fixture(scope="module")
@@ -121,12 +146,13 @@ def graded(tmp_path_factory: pytest.TempPathFactory) -> dict:
     try:
         for mode in modes:
             runs[mode] = prepare(tmp_path_factory.mktemp(f"sandbox-{mode}"), mode, listeners[mode].port)
+
         def grade(run: dict) -> None:  # the output folder as the grader left it, taken as soon as it exits
-            proc = subprocess.Popen(run["cmd"], env=run["env"], cwd=run["root"], stdout=subprocess.PIPE,
-                                    stderr=subprocess.PIPE, text=True)
+            proc = subprocess.Popen(
+                run["cmd"], env=run["env"], cwd=run["root"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
+            )
             out, err = proc.communicate(timeout=600)
-            run.update(status=proc.returncode, stdout=out, stderr=err, at_exit=tree(run["out"]),
-                       ended=time.monotonic())
+            run.update(status=proc.returncode, stdout=out, stderr=err, at_exit=tree(run["out"]), ended=time.monotonic())
 
         threads = [threading.Thread(target=grade, args=(run,)) for run in runs.values()]
         for t in threads:
@@ -139,8 +165,11 @@ def graded(tmp_path_factory: pytest.TempPathFactory) -> dict:
             run["alive"] = processes_with(run["marker"])
             run["after"] = {"out": tree(run["out"]), "source": tree(run["source"]), "package": tree(run["package"])}
             run["received"] = list(listeners[mode].received)
-            run["verify"] = subprocess.run([sys.executable, "-m", "rlcourse.cli", "grade", "--verify", str(run["out"])],
-                                           capture_output=True, text=True)
+            run["verify"] = subprocess.run(
+                [sys.executable, "-m", "rlcourse.cli", "grade", "--verify", str(run["out"])],
+                capture_output=True,
+                text=True,
+            )
             run["reports"] = {n: json.loads((run["out"] / n / "report.json").read_text()) for n in run["names"]}
     finally:
         for listener in listeners.values():
@@ -285,9 +314,26 @@ def test_unsandboxed_the_reference_called_from_a_raw_thread_scores_nothing_and_i
 def _grade_with_path(tmp_path: Path, path_dir: Path, mode: str) -> subprocess.CompletedProcess:
     out = tmp_path / "out"
     env = dict(os.environ, PATH=str(path_dir))
-    return subprocess.run([sys.executable, "-m", "rlcourse.cli", "grade", str(ROOT / "exercises" / "hw2_mdp.ipynb"),
-                           "--source", str(SOURCE), "--out", str(out), "--sandbox", mode, "--no-progress"],
-                          env=env, capture_output=True, text=True, timeout=300)
+    return subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "rlcourse.cli",
+            "grade",
+            str(ROOT / "exercises" / "hw2_mdp.ipynb"),
+            "--source",
+            str(SOURCE),
+            "--out",
+            str(out),
+            "--sandbox",
+            mode,
+            "--no-progress",
+        ],
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
 
 
 @pytest.mark.parametrize("broken", ["missing", "cannot start"])
@@ -328,8 +374,11 @@ def test_what_the_sandbox_hides_spares_what_the_kernel_needs(tmp_path: Path) -> 
     (tmp_path / "course" / "answers.txt").write_text("secret")
     hidden = [home / ".ssh", home, tmp_path / "course", tmp_path / "course" / "answers.txt", package / "x.py"]
     assert _sandbox.masks(hidden, [python, package]) == [
-        ("dir", tmp_path / "course"), ("keep", package),  # hidden whole, then what the kernel needs mounted back
-        ("dir", tmp_path / "home"), ("keep", python)]
+        ("dir", tmp_path / "course"),
+        ("keep", package),  # hidden whole, then what the kernel needs mounted back
+        ("dir", tmp_path / "home"),
+        ("keep", python),
+    ]
 
 
 PROBE = """
@@ -359,8 +408,9 @@ def test_the_sandbox_shows_the_kernel_only_what_it_may_see(tmp_path: Path) -> No
     work.mkdir()
     ipc.mkdir()
     args = _sandbox.bwrap_args(work, ipc, [secret], _sandbox.kernel_env(os.environ, home=_sandbox.HOME, extra={}))
-    done = subprocess.run(["bwrap", *args, "--", sys.executable, "-c", PROBE, str(secret)],
-                          capture_output=True, text=True, timeout=60)
+    done = subprocess.run(
+        ["bwrap", *args, "--", sys.executable, "-c", PROBE, str(secret)], capture_output=True, text=True, timeout=60
+    )
     assert done.returncode == 0, done.stderr
     listing, *rest = done.stdout.splitlines()
     # an empty folder over it, or (under /tmp, which is private) not there at all
@@ -369,15 +419,22 @@ def test_the_sandbox_shows_the_kernel_only_what_it_may_see(tmp_path: Path) -> No
     assert (work / "note").read_text() == "ok"
 
 
-def test_auto_grades_without_the_sandbox_a_submission_whose_sandbox_cannot_start(tmp_path: Path,
-                                                                                 monkeypatch) -> None:
+def test_auto_grades_without_the_sandbox_a_submission_whose_sandbox_cannot_start(tmp_path: Path, monkeypatch) -> None:
     if _sandbox.bwrap_problem():
         pytest.skip(_sandbox.bwrap_problem())
     from rlcourse.grading.grade import GradeOptions, grade
 
     monkeypatch.setattr(_sandbox, "bwrap_args", lambda *args: ["--no-such-option"])  # bwrap refuses to start
-    (report,) = grade([ROOT / "exercises" / "hw2_mdp.ipynb"], SOURCE, tmp_path, options=GradeOptions(sandbox="auto"),
-                      progress=False, log=lambda line: None)
+    (report,) = grade(
+        [ROOT / "exercises" / "hw2_mdp.ipynb"],
+        SOURCE,
+        tmp_path,
+        options=GradeOptions(sandbox="auto"),
+        progress=False,
+        log=lambda line: None,
+    )
     assert report["sandbox"] == "none" and report["status"] == "graded"
-    assert any(f.startswith("graded WITHOUT a sandbox: the sandboxed kernel could not start") and
-               "no-such-option" in f for f in report["flags"])  # with bwrap's complaint
+    assert any(
+        f.startswith("graded WITHOUT a sandbox: the sandboxed kernel could not start") and "no-such-option" in f
+        for f in report["flags"]
+    )  # with bwrap's complaint

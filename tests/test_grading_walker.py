@@ -9,10 +9,17 @@ from pathlib import Path
 import nbformat
 import numpy as np
 import pytest
-
 from grading_cases import assert_all_pass, assert_hint, public, results
-from rlcourse.envs.walker import (ACTIONS, START_ANGLES, START_BASE_X, SimpleWalker, can_change_base,
-                                  forward_kinematics as package_fk, is_illegal)
+
+from rlcourse.envs.walker import (
+    ACTIONS,
+    START_ANGLES,
+    START_BASE_X,
+    SimpleWalker,
+    can_change_base,
+    is_illegal,
+)
+from rlcourse.envs.walker import forward_kinematics as package_fk
 from rlcourse.grading import _cases
 from rlcourse.grading import walker_project as wp
 from rlcourse.grading.grade import GradeOptions, grade
@@ -41,8 +48,11 @@ def base_change(theta1, theta2, base_x):
 
 def kind(theta1, theta2, *, exact_contact=False, skip=()):
     (hx, hy), (fx, fy) = forward_kinematics(theta1, theta2)
-    if ("head" not in skip and not min(fx, 0) - EPS <= hx <= max(fx, 0) + EPS) or \
-            ("ground" not in skip and fy < -EPS) or ("above" not in skip and fy > hy + EPS):
+    if (
+        ("head" not in skip and not min(fx, 0) - EPS <= hx <= max(fx, 0) + EPS)
+        or ("ground" not in skip and fy < -EPS)
+        or ("above" not in skip and fy > hy + EPS)
+    ):
         return "error"
     contact = fy == 0 if exact_contact else abs(fy) <= EPS
     if contact and np.hypot(fx, fy) > 1 + EPS and (fx > EPS or "ahead" in skip):
@@ -101,9 +111,14 @@ def train_walkers(reward, seeds):
     return learn_walker_lanes([config] * len(seeds), [int(s) for s in seeds], progress=False).q
 
 
-ANSWERS = {"walker_project.forward_kinematics": forward_kinematics, "walker_project.base_change": base_change,
-           "walker_project.reward_eq12": reward_eq12, "walker_project.reward_eq13": reward_eq13,
-           "walker_project.episode_rewards": episode_rewards, "walker_project.train_walkers": train_walkers}
+ANSWERS = {
+    "walker_project.forward_kinematics": forward_kinematics,
+    "walker_project.base_change": base_change,
+    "walker_project.reward_eq12": reward_eq12,
+    "walker_project.reward_eq13": reward_eq13,
+    "walker_project.episode_rewards": episode_rewards,
+    "walker_project.train_walkers": train_walkers,
+}
 
 
 @pytest.fixture(scope="module")
@@ -113,8 +128,13 @@ def source():
 
 def test_the_source_notebook_declares_every_question_with_its_points(source) -> None:
     assert {q: qc.points for q, qc in source.questions.items()} == {
-        "walker_project.forward_kinematics": 5, "walker_project.base_change": 4, "walker_project.reward_eq12": 8,
-        "walker_project.reward_eq13": 7, "walker_project.episode_rewards": 10, "walker_project.train_walkers": 8}
+        "walker_project.forward_kinematics": 5,
+        "walker_project.base_change": 4,
+        "walker_project.reward_eq12": 8,
+        "walker_project.reward_eq13": 7,
+        "walker_project.episode_rewards": 10,
+        "walker_project.train_walkers": 8,
+    }
     assert [(c.id, c.points, len(c.rubric)) for c in source.written] == [("walker_project.reflection", 8.0, 4)]
     assert all(len(qc.hidden) >= 2 for qc in source.questions.values())
 
@@ -149,8 +169,7 @@ def test_the_episode_simulator_agrees_with_the_environment() -> None:
         np.testing.assert_array_equal(wp._simulate(actions), expected)
         env = SimpleWalker(reward="eq13", rules="text")
         env.reset()
-        np.testing.assert_array_equal(wp._simulate(actions, first_time=False),
-                                      [env.step(int(a))[1] for a in actions])
+        np.testing.assert_array_equal(wp._simulate(actions, first_time=False), [env.step(int(a))[1] for a in actions])
 
 
 def test_the_shortest_walk_reaches_each_base_change_and_matches_the_case_study() -> None:
@@ -181,29 +200,59 @@ def test_forward_kinematics_mistakes() -> None:
         return hip, hip + np.array([np.cos(np.radians(theta2)), np.sin(np.radians(theta2))])
 
     assert_hint("walker_project.forward_kinematics", absolute, "measured from link 1")
-    assert_hint("walker_project.forward_kinematics", lambda theta1, theta2: forward_kinematics(theta1, theta2)[::-1],
-                "in this order")
-    assert_hint("walker_project.forward_kinematics", lambda theta1, theta2: (
-        forward_kinematics(theta1, theta2)[0],
-        forward_kinematics(theta1, theta2)[1] - forward_kinematics(theta1, theta2)[0]), "the hip plus link 2")
-    (r,) = results("walker_project.forward_kinematics", lambda theta1, theta2: np.zeros(2),
-                   public("walker_project.forward_kinematics", 0))
+    assert_hint(
+        "walker_project.forward_kinematics",
+        lambda theta1, theta2: forward_kinematics(theta1, theta2)[::-1],
+        "in this order",
+    )
+    assert_hint(
+        "walker_project.forward_kinematics",
+        lambda theta1, theta2: (
+            forward_kinematics(theta1, theta2)[0],
+            forward_kinematics(theta1, theta2)[1] - forward_kinematics(theta1, theta2)[0],
+        ),
+        "the hip plus link 2",
+    )
+    (r,) = results(
+        "walker_project.forward_kinematics",
+        lambda theta1, theta2: np.zeros(2),
+        public("walker_project.forward_kinematics", 0),
+    )
     assert r.message.startswith("expected a tuple (hip, foot)")
 
 
 def test_base_change_mistakes_and_angles_modulo_360() -> None:
-    assert_all_pass("walker_project.base_change", lambda theta1, theta2, base_x: (
-        -180 - theta1, -theta2, base_change(theta1, theta2, base_x)[2]))  # the same angles modulo 360
-    assert_hint("walker_project.base_change", lambda theta1, theta2, base_x: (
-        theta1 - 180, theta2 - 360, base_change(theta1, theta2, base_x)[2]), "change sign")
-    assert_hint("walker_project.base_change", lambda theta1, theta2, base_x: (
-        360 - theta1, 180 - theta2, base_change(theta1, theta2, base_x)[2]), "in this order")
-    assert_hint("walker_project.base_change", lambda theta1, theta2, base_x: (
-        *base_change(theta1, theta2, base_x)[:2], forward_kinematics(theta1, theta2)[1][0]), "in the WORLD",
-        public("walker_project.base_change", 0))
-    assert_hint("walker_project.base_change", lambda theta1, theta2, base_x: (
-        *base_change(theta1, theta2, base_x)[:2], base_x + forward_kinematics(theta1, theta2)[0][0]),
-        "not the hip")
+    assert_all_pass(
+        "walker_project.base_change",
+        lambda theta1, theta2, base_x: (-180 - theta1, -theta2, base_change(theta1, theta2, base_x)[2]),
+    )  # the same angles modulo 360
+    assert_hint(
+        "walker_project.base_change",
+        lambda theta1, theta2, base_x: (theta1 - 180, theta2 - 360, base_change(theta1, theta2, base_x)[2]),
+        "change sign",
+    )
+    assert_hint(
+        "walker_project.base_change",
+        lambda theta1, theta2, base_x: (360 - theta1, 180 - theta2, base_change(theta1, theta2, base_x)[2]),
+        "in this order",
+    )
+    assert_hint(
+        "walker_project.base_change",
+        lambda theta1, theta2, base_x: (
+            *base_change(theta1, theta2, base_x)[:2],
+            forward_kinematics(theta1, theta2)[1][0],
+        ),
+        "in the WORLD",
+        public("walker_project.base_change", 0),
+    )
+    assert_hint(
+        "walker_project.base_change",
+        lambda theta1, theta2, base_x: (
+            *base_change(theta1, theta2, base_x)[:2],
+            base_x + forward_kinematics(theta1, theta2)[0][0],
+        ),
+        "not the hip",
+    )
 
 
 EQ12_MISTAKES = [
@@ -215,6 +264,7 @@ EQ12_MISTAKES = [
 
 def test_reward_eq12_each_test_left_out_is_named() -> None:
     for options, words, case in EQ12_MISTAKES:
+
         def wrong(theta1, theta2, _o=options):
             return {"error": -1.0, "newbase": 1.0, "other": 0.0}[kind(theta1, theta2, **_o)]
 
@@ -226,8 +276,9 @@ def test_reward_eq12_each_test_left_out_is_named() -> None:
             return -1.0
         return 1.0 if abs(fy) <= EPS and np.hypot(fx, fy) >= 1 - EPS and fx > EPS else 0.0
 
-    assert_hint("walker_project.reward_eq12", at_least_one, "strictly more than 1",
-                public("walker_project.reward_eq12", 4))
+    assert_hint(
+        "walker_project.reward_eq12", at_least_one, "strictly more than 1", public("walker_project.reward_eq12", 4)
+    )
 
 
 def test_reward_eq12_without_a_slack_fails_where_rounding_decides(source) -> None:
@@ -254,26 +305,56 @@ def test_reward_eq13_mistakes() -> None:
         next_base = np.array([np.sqrt(2), 0.0])
         return 100 / (2 * np.sqrt(2)) * np.linalg.norm(next_base - forward_kinematics(theta1, theta2)[1])
 
-    assert_hint("walker_project.reward_eq13", code_distance, "MATLAB listing's distance",
-                public("walker_project.reward_eq13", 1))
-    assert_hint("walker_project.reward_eq13", lambda theta1, theta2: reward_eq13(theta1, theta2) * np.sqrt(2) / 100
-                if kind(theta1, theta2) == "other" else reward_eq13(theta1, theta2), "scales the distance",
-                public("walker_project.reward_eq13", 0, 1))
-    assert_hint("walker_project.reward_eq13", lambda theta1, theta2: 1.0 if kind(theta1, theta2) == "newbase"
-                else reward_eq13(theta1, theta2), "pays 1000", public("walker_project.reward_eq13", 2))
+    assert_hint(
+        "walker_project.reward_eq13",
+        code_distance,
+        "MATLAB listing's distance",
+        public("walker_project.reward_eq13", 1),
+    )
+    assert_hint(
+        "walker_project.reward_eq13",
+        lambda theta1, theta2: (
+            reward_eq13(theta1, theta2) * np.sqrt(2) / 100
+            if kind(theta1, theta2) == "other"
+            else reward_eq13(theta1, theta2)
+        ),
+        "scales the distance",
+        public("walker_project.reward_eq13", 0, 1),
+    )
+    assert_hint(
+        "walker_project.reward_eq13",
+        lambda theta1, theta2: 1.0 if kind(theta1, theta2) == "newbase" else reward_eq13(theta1, theta2),
+        "pays 1000",
+        public("walker_project.reward_eq13", 2),
+    )
     (r,) = results("walker_project.reward_eq13", lambda theta1, theta2: "far", public("walker_project.reward_eq13", 0))
     assert r.message == "the reward should be a number; got the string 'far'"
 
 
 def test_episode_rewards_mistakes() -> None:
-    assert_hint("walker_project.episode_rewards", lambda actions: walk(actions, first_time=False),
-                "paid at every step", public("walker_project.episode_rewards", 1, 2))
-    assert_hint("walker_project.episode_rewards", lambda actions: walk(actions, reset_record=True),
-                "across base changes", public("walker_project.episode_rewards", 2))
-    assert_hint("walker_project.episode_rewards", lambda actions: walk(actions, step_rule=True),
-                "Compare with the RECORD", public("walker_project.episode_rewards", 1))
-    (r,) = results("walker_project.episode_rewards", lambda actions: walk(actions)[:-1],
-                   public("walker_project.episode_rewards", 0))
+    assert_hint(
+        "walker_project.episode_rewards",
+        lambda actions: walk(actions, first_time=False),
+        "paid at every step",
+        public("walker_project.episode_rewards", 1, 2),
+    )
+    assert_hint(
+        "walker_project.episode_rewards",
+        lambda actions: walk(actions, reset_record=True),
+        "across base changes",
+        public("walker_project.episode_rewards", 2),
+    )
+    assert_hint(
+        "walker_project.episode_rewards",
+        lambda actions: walk(actions, step_rule=True),
+        "Compare with the RECORD",
+        public("walker_project.episode_rewards", 1),
+    )
+    (r,) = results(
+        "walker_project.episode_rewards",
+        lambda actions: walk(actions)[:-1],
+        public("walker_project.episode_rewards", 0),
+    )
     assert r.message == "rewards should have shape (20,); got shape (19,)"
 
 
@@ -290,8 +371,9 @@ def test_an_episode_with_illegal_moves_carried_out_is_named(source) -> None:
 
 def test_the_fast_walk_is_the_package_s_greedy_walk() -> None:
     rng = np.random.default_rng(0)
-    tables = [train_walkers(reward, [0])[0] for reward in ("eq12", "eq13", "matlab")] + \
-        [rng.standard_normal((5, 9)) for _ in range(3)]
+    tables = [train_walkers(reward, [0])[0] for reward in ("eq12", "eq13", "matlab")] + [
+        rng.standard_normal((5, 9)) for _ in range(3)
+    ]
     stats = wp.classify_walks(np.array(tables))
     for i, q in enumerate(tables):
         w = greedy_walk(q, CODE)
@@ -308,25 +390,41 @@ def test_train_walkers_is_judged_by_what_the_walkers_do() -> None:
     def ignores_reward(reward, seeds):
         return train_walkers("eq13", seeds)
 
-    assert_hint("walker_project.train_walkers", ignores_reward, "learned the shaking leg",
-                public("walker_project.train_walkers", 0))
+    assert_hint(
+        "walker_project.train_walkers",
+        ignores_reward,
+        "learned the shaking leg",
+        public("walker_project.train_walkers", 0),
+    )
 
     def always_fixed(reward, seeds):
         return train_walkers("eq13_first_time", seeds)
 
-    assert_hint("walker_project.train_walkers", always_fixed, "should not teach them",
-                public("walker_project.train_walkers", 1))
-    (r,) = results("walker_project.train_walkers", lambda reward, seeds: train_walkers("eq12", seeds),
-                   public("walker_project.train_walkers", 0))
+    assert_hint(
+        "walker_project.train_walkers", always_fixed, "should not teach them", public("walker_project.train_walkers", 1)
+    )
+    (r,) = results(
+        "walker_project.train_walkers",
+        lambda reward, seeds: train_walkers("eq12", seeds),
+        public("walker_project.train_walkers", 0),
+    )
     assert "0 of 10 walkers walk" in r.message and "it stands still" in r.message and "stand still" in r.hint
-    (r,) = results("walker_project.train_walkers", lambda reward, seeds: np.zeros((5, 9)),
-                   public("walker_project.train_walkers", 0))
+    (r,) = results(
+        "walker_project.train_walkers",
+        lambda reward, seeds: np.zeros((5, 9)),
+        public("walker_project.train_walkers", 0),
+    )
     assert r.message == "q (one Q table per seed) should have shape (10, 5, 9); got shape (5, 9)"
 
 
 def test_the_walker_actions_factory() -> None:
-    assert build_args({"a": make("walker_actions", kind="repeat", pattern=[2, 6], steps=5)})["a"].tolist() == \
-        [2, 6, 2, 6, 2]
+    assert build_args({"a": make("walker_actions", kind="repeat", pattern=[2, 6], steps=5)})["a"].tolist() == [
+        2,
+        6,
+        2,
+        6,
+        2,
+    ]
     random = _cases.walker_actions("random", steps=50, seed=1)
     assert random.min() >= 0 and random.max() <= 8 and len(random) == 50
     with pytest.raises(ValueError, match="kind must be"):
@@ -340,10 +438,20 @@ def test_the_walker_actions_factory() -> None:
 # ----------------------------------------------------------------------
 
 OPTIONS = GradeOptions(timeout_cell=60, timeout_total=300, memory_limit_mb=1536, output_limit=20_000)
-PARTIAL = ("walker_project.forward_kinematics", "walker_project.base_change", "walker_project.reward_eq12",
-           "walker_project.reward_eq13")
-FULL = {"walker_project.forward_kinematics": 5, "walker_project.base_change": 4, "walker_project.reward_eq12": 8,
-        "walker_project.reward_eq13": 7, "walker_project.episode_rewards": 10, "walker_project.train_walkers": 8}
+PARTIAL = (
+    "walker_project.forward_kinematics",
+    "walker_project.base_change",
+    "walker_project.reward_eq12",
+    "walker_project.reward_eq13",
+)
+FULL = {
+    "walker_project.forward_kinematics": 5,
+    "walker_project.base_change": 4,
+    "walker_project.reward_eq12": 8,
+    "walker_project.reward_eq13": 7,
+    "walker_project.episode_rewards": 10,
+    "walker_project.train_walkers": 8,
+}
 
 
 def solutions() -> dict[str, str]:
@@ -351,8 +459,9 @@ def solutions() -> dict[str, str]:
     for cell in nbformat.read(SOURCE / "walker_project.ipynb", as_version=4).cells:
         meta = cell.metadata.get("rlcourse", {})
         if meta.get("kind") in ("solution", "written"):
-            out[meta["id"]] = "\n".join(line for line in cell.source.split("\n")
-                                        if not line.strip().startswith(MARKERS))
+            out[meta["id"]] = "\n".join(
+                line for line in cell.source.split("\n") if not line.strip().startswith(MARKERS)
+            )
     return out
 
 
@@ -417,8 +526,9 @@ def test_reward_13_without_the_fix_gets_the_hint_of_the_shaking_leg(graded) -> N
     # swinging forward only ever reaches new ground, so the first case is right by luck; the random
     # actions of the hidden case too turn out to pay only on new ground
     got = points(rep)
-    assert {q: p for q, p in got.items() if q != "walker_project.episode_rewards"} == \
-        {q: p for q, p in FULL.items() if q != "walker_project.episode_rewards"}
+    assert {q: p for q, p in got.items() if q != "walker_project.episode_rewards"} == {
+        q: p for q, p in FULL.items() if q != "walker_project.episode_rewards"
+    }
     cases = next(q for q in rep["questions"] if q["id"] == "walker_project.episode_rewards")["cases"]
     failed = [c for c in cases if not c["passed"]]
     assert got["walker_project.episode_rewards"] == 10 - sum(c["max_points"] for c in failed)

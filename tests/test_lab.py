@@ -47,8 +47,12 @@ def _first_check_cells(path: Path) -> list[str]:
 
 def _api(base: str, token: str, path: str, method: str = "GET", body: dict | None = None) -> dict:
     data = None if body is None else json.dumps(body).encode()
-    request = urllib.request.Request(f"{base}{path}", data=data, method=method,
-                                     headers={"Authorization": f"token {token}", "Content-Type": "application/json"})
+    request = urllib.request.Request(
+        f"{base}{path}",
+        data=data,
+        method=method,
+        headers={"Authorization": f"token {token}", "Content-Type": "application/json"},
+    )
     with urllib.request.urlopen(request, timeout=30) as response:
         text = response.read().decode()
     return json.loads(text) if text else {}
@@ -74,13 +78,32 @@ async def _execute(ws_url: str, code: str, timeout: float = 60.0) -> tuple[str, 
     conn = await websocket_connect(ws_url)
     try:
         msg_id = uuid.uuid4().hex
-        await conn.write_message(json.dumps({
-            "header": {"msg_id": msg_id, "msg_type": "execute_request", "username": "test",
-                       "session": uuid.uuid4().hex, "version": "5.3", "date": ""},
-            "parent_header": {}, "metadata": {}, "channel": "shell", "buffers": [],
-            "content": {"code": code, "silent": False, "store_history": True, "user_expressions": {},
-                        "allow_stdin": False, "stop_on_error": True},
-        }))
+        await conn.write_message(
+            json.dumps(
+                {
+                    "header": {
+                        "msg_id": msg_id,
+                        "msg_type": "execute_request",
+                        "username": "test",
+                        "session": uuid.uuid4().hex,
+                        "version": "5.3",
+                        "date": "",
+                    },
+                    "parent_header": {},
+                    "metadata": {},
+                    "channel": "shell",
+                    "buffers": [],
+                    "content": {
+                        "code": code,
+                        "silent": False,
+                        "store_history": True,
+                        "user_expressions": {},
+                        "allow_stdin": False,
+                        "stop_on_error": True,
+                    },
+                }
+            )
+        )
         text, errors = [], []
         deadline = time.monotonic() + timeout
         while True:
@@ -118,13 +141,31 @@ def test_lab_runs_a_homework_check_on_its_own_kernel(tmp_path: Path) -> None:
     base = f"http://127.0.0.1:{port}"
     allow_root = ["--allow-root"] if hasattr(os, "geteuid") and os.geteuid() == 0 else []
     log = tmp_path / "lab.log"
-    env = {**os.environ, "JUPYTER_RUNTIME_DIR": str(tmp_path / "runtime"), "JUPYTER_CONFIG_DIR": str(tmp_path / "config")}
+    env = {
+        **os.environ,
+        "JUPYTER_RUNTIME_DIR": str(tmp_path / "runtime"),
+        "JUPYTER_CONFIG_DIR": str(tmp_path / "config"),
+    }
     with open(log, "w") as out:
         proc = subprocess.Popen(
-            [str(JUPYTER), "lab", "--notebook-dir=exercises", *allow_root, "--no-browser", "--ServerApp.ip=127.0.0.1",
-             f"--ServerApp.port={port}", "--ServerApp.port_retries=0", f"--IdentityProvider.token={token}",
-             "--LabApp.check_for_updates_class=jupyterlab.NeverCheckForUpdate", "--LabApp.news_url=None"],
-            cwd=ROOT, stdout=out, stderr=subprocess.STDOUT, env=env)
+            [
+                str(JUPYTER),
+                "lab",
+                "--notebook-dir=exercises",
+                *allow_root,
+                "--no-browser",
+                "--ServerApp.ip=127.0.0.1",
+                f"--ServerApp.port={port}",
+                "--ServerApp.port_retries=0",
+                f"--IdentityProvider.token={token}",
+                "--LabApp.check_for_updates_class=jupyterlab.NeverCheckForUpdate",
+                "--LabApp.news_url=None",
+            ],
+            cwd=ROOT,
+            stdout=out,
+            stderr=subprocess.STDOUT,
+            env=env,
+        )
     try:
         _wait_for_server(base, token, proc, log)
         listing = _api(base, token, "/api/contents/")
@@ -139,10 +180,11 @@ def test_lab_runs_a_homework_check_on_its_own_kernel(tmp_path: Path) -> None:
             return results
 
         results = asyncio.run(session())
-        for text, errors in results:
+        for _, errors in results:
             assert not errors, f"a cell raised in the lab's kernel: {errors}"
-        assert Path(results[0][0].strip()).resolve() == Path(sys.prefix).resolve(), \
+        assert Path(results[0][0].strip()).resolve() == Path(sys.prefix).resolve(), (
             f"the lab's kernel runs {results[0][0].strip()}, not this environment ({sys.prefix})"
+        )
         check_output = results[-1][0]
         assert "hw2.transition_model" in check_output and "not attempted yet" in check_output, check_output
         _api(base, token, f"/api/kernels/{kernel['id']}", "DELETE")

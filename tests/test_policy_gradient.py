@@ -197,8 +197,10 @@ def greedy_run(env, policy, cap=100):
 
 def test_actor_critic_on_cliff_walking_reaches_the_goal_in_every_seed():
     env = gym.make("CliffWalking-v1")
-    results = [greedy_run(env, actor_critic(env, 150, alpha_actor=0.1, alpha_critic=0.2, gamma=1.0,
-                                            seed=seed).policy) for seed in range(20)]
+    results = [
+        greedy_run(env, actor_critic(env, 150, alpha_actor=0.1, alpha_critic=0.2, gamma=1.0, seed=seed).policy)
+        for seed in range(20)
+    ]
     returns = np.array([r for r, _ in results])
     assert all(reached for _, reached in results)  # measured: 20 / 20 (and 60 / 60 over seeds 0-59)
     assert (returns >= -17).sum() >= 15  # measured: 20 / 20 (60 / 60); the optimal path scores -13
@@ -207,9 +209,15 @@ def test_actor_critic_on_cliff_walking_reaches_the_goal_in_every_seed():
 def test_actor_critic_on_the_4x3_world_is_optimal_in_at_least_18_of_20_seeds():
     env = GridWorld(layout=EXPLORING_4X3)
     best = optimal_actions(value_iteration(env.to_mdp(gamma=0.9), tol=1e-12).q, atol=1e-9)
-    optimal = [all(best[s, a] for s, a in enumerate(actor_critic(env, 500, alpha_actor=0.5, alpha_critic=0.1,
-                                                                   gamma=0.9, seed=seed).policy))
-               for seed in range(20)]
+    optimal = [
+        all(
+            best[s, a]
+            for s, a in enumerate(
+                actor_critic(env, 500, alpha_actor=0.5, alpha_critic=0.1, gamma=0.9, seed=seed).policy
+            )
+        )
+        for seed in range(20)
+    ]
     assert sum(optimal) >= 18  # measured: 20 / 20 for seeds 0-19 and 40-59, 19 / 20 for 20-39
 
 
@@ -249,8 +257,10 @@ def test_a_time_limit_is_not_a_terminal_state(learner):
 
 
 def test_the_same_seed_reproduces_the_run_bit_for_bit():
-    for learner, kwargs in ((reinforce, dict(alpha=0.5, baseline=True)),
-                            (actor_critic, dict(alpha_actor=0.5, alpha_critic=0.1))):
+    for learner, kwargs in (
+        (reinforce, dict(alpha=0.5, baseline=True)),
+        (actor_critic, dict(alpha_actor=0.5, alpha_critic=0.1)),
+    ):
         a = learner(GridWorld(), 100, gamma=0.9, seed=7, **kwargs)
         b = learner(GridWorld(), 100, gamma=0.9, seed=np.random.default_rng(7), **kwargs)
         c = learner(GridWorld(), 100, gamma=0.9, seed=8, **kwargs)
@@ -295,8 +305,18 @@ def deterministic_return(env, w, seeds=range(100, 110)):
 def test_gaussian_reinforce_learns_to_balance_the_pendulum(seed):
     # gravity halved: the torque limit 2 holds the pendulum up to 0.8 rad (at g = 10, 0.4 rad)
     env = gym.make("Pendulum-v1", max_episode_steps=30, g=5.0)
-    result = gaussian_reinforce(env, 100, features=pendulum_features, alpha=0.03, gamma=0.95, sigma=0.5, seed=seed,
-                                alpha_baseline=0.5, baseline_features=baseline_features, reset_options=UPRIGHT)
+    result = gaussian_reinforce(
+        env,
+        100,
+        features=pendulum_features,
+        alpha=0.03,
+        gamma=0.95,
+        sigma=0.5,
+        seed=seed,
+        alpha_baseline=0.5,
+        baseline_features=baseline_features,
+        reset_options=UPRIGHT,
+    )
     assert result.w_history.shape == (101, 2) and result.episode_returns.shape == (100,)
     zero = deterministic_return(env, [0.0, 0.0])  # falls over
     learned = deterministic_return(env, result.w)

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import functools
+
 import gymnasium as gym
 import numpy as np
 import pytest
@@ -143,8 +145,9 @@ def within_3_standard_errors(estimates: np.ndarray, truth: np.ndarray) -> bool:
 
 def estimates_of(estimator, seed: int, sigma: float = 0.5, n_samples: int = 10, n_estimates: int = 200):
     rng = np.random.default_rng(seed)
-    return np.array([estimator(quadratic, U_QUAD, n_samples=n_samples, sigma=sigma, rng=rng)
-                     for _ in range(n_estimates)])
+    return np.array(
+        [estimator(quadratic, U_QUAD, n_samples=n_samples, sigma=sigma, rng=rng) for _ in range(n_estimates)]
+    )
 
 
 def slide_sign(cost_of_u, u_bar, *, n_samples, sigma, rng):
@@ -172,7 +175,7 @@ def unscaled_perturbation(cost_of_u, u_bar, *, n_samples, sigma, rng):
 
 def test_sampled_gradient_mean_is_within_3_standard_errors_of_H_u_plus_g():
     for antithetic in (False, True):
-        est = estimates_of(lambda *a, **k: sampled_gradient(*a, **k, antithetic=antithetic), seed=1)
+        est = estimates_of(functools.partial(sampled_gradient, antithetic=antithetic), seed=1)
         assert within_3_standard_errors(est, TRUE_GRAD), (antithetic, z_scores(est, TRUE_GRAD))
 
 
@@ -214,8 +217,9 @@ def test_antithetic_estimate_is_exact_on_a_linear_cost():
 def test_shooting_descent_reaches_the_riccati_optimum_within_1_percent():
     J_star = riccati_optimum()
     # the lecture's estimator (no antithetic samples); a small sigma keeps its sigma^2 noise small
-    result = shooting_descent(f_one, cost_lq, final_lq, X0, np.zeros(N), alpha=0.1, n_iters=100,
-                              n_samples=10, sigma=0.01, rng=0)
+    result = shooting_descent(
+        f_one, cost_lq, final_lq, X0, np.zeros(N), alpha=0.1, n_iters=100, n_samples=10, sigma=0.01, rng=0
+    )
     assert result.cost <= 1.01 * J_star  # measured over 20 seeds: 0.14 % above it (median), at most 0.44 %
     assert result.cost >= J_star * (1 - 1e-12)  # nothing beats the optimum
     assert result.cost_history.shape == (101,) and result.cost_history[0] == pytest.approx(30.0)
@@ -223,8 +227,19 @@ def test_shooting_descent_reaches_the_riccati_optimum_within_1_percent():
 
 def test_antithetic_descent_converges_to_the_optimum():
     J_star = riccati_optimum()
-    result = shooting_descent(f_one, cost_lq, final_lq, X0, np.zeros(N), alpha=0.2, n_iters=100,
-                              n_samples=10, sigma=0.1, rng=0, antithetic=True)
+    result = shooting_descent(
+        f_one,
+        cost_lq,
+        final_lq,
+        X0,
+        np.zeros(N),
+        alpha=0.2,
+        n_iters=100,
+        n_samples=10,
+        sigma=0.1,
+        rng=0,
+        antithetic=True,
+    )
     assert result.cost <= 1.01 * J_star  # measured: 0.013 % above (median of 20 seeds; at most 0.28 %)
     # J(u) - J* = (u - u*)^T H (u - u*): the flat directions of H are where u is still off
     H, _, _ = quadratic_form()
@@ -234,8 +249,19 @@ def test_antithetic_descent_converges_to_the_optimum():
 
 def test_cem_reaches_the_riccati_optimum_within_1_percent():
     J_star = riccati_optimum()
-    result = cem(f_lq, cost_lq, final_lq, X0, np.zeros(N), n_samples=200, n_elite=20, sigma=2.0,
-                 n_iters=40, rng=0, vectorised=True)
+    result = cem(
+        f_lq,
+        cost_lq,
+        final_lq,
+        X0,
+        np.zeros(N),
+        n_samples=200,
+        n_elite=20,
+        sigma=2.0,
+        n_iters=40,
+        rng=0,
+        vectorised=True,
+    )
     assert J_star * (1 - 1e-12) <= result.cost <= 1.01 * J_star
 
 
@@ -322,8 +348,20 @@ def test_mppi_weights_check_their_input():
 
 def test_mppi_swings_the_package_pendulum_up_and_holds_it():
     f, cost = pendulum_model()
-    run = mppi(f, cost, [0.0, 0.0], horizon=15, n_samples=100, sigma=3.0, temperature=1.0, n_steps=100,
-               rng=0, u_min=-5.0, u_max=5.0, vectorised=True)
+    run = mppi(
+        f,
+        cost,
+        [0.0, 0.0],
+        horizon=15,
+        n_samples=100,
+        sigma=3.0,
+        temperature=1.0,
+        n_steps=100,
+        rng=0,
+        u_min=-5.0,
+        u_max=5.0,
+        vectorised=True,
+    )
     error = np.abs(run.states[:, 0] - np.pi)  # angles are in [0, 2 pi): |theta - pi| is the distance to upright
     assert error[0] == pytest.approx(np.pi)
     up = int(np.argmax(error < 0.2))
@@ -340,8 +378,21 @@ def test_mppi_on_gymnasium_pendulum_v1_scores_at_least_minus_200():
         env = gym.make("Pendulum-v1")  # the system controlled, stepped by the simulator adapter
         env.reset(seed=seed)
         plant, _ = simulator(env)
-        run = mppi(model_f, model_cost, env.unwrapped.state.copy(), horizon=20, n_samples=50, sigma=1.0,
-                   temperature=1.0, n_steps=200, rng=seed, u_min=-2.0, u_max=2.0, plant=plant, vectorised=True)
+        run = mppi(
+            model_f,
+            model_cost,
+            env.unwrapped.state.copy(),
+            horizon=20,
+            n_samples=50,
+            sigma=1.0,
+            temperature=1.0,
+            n_steps=200,
+            rng=seed,
+            u_min=-2.0,
+            u_max=2.0,
+            plant=plant,
+            vectorised=True,
+        )
         # Replay the controls on a fresh copy through the Gymnasium API: the same states, the env's return.
         replay = gym.make("Pendulum-v1")
         replay.reset(seed=seed)
@@ -430,8 +481,9 @@ def test_wrong_shapes_of_u_and_x0_are_refused():
     with pytest.raises(ValueError, match=r"u_bar must be a control sequence"):
         sampled_gradient(quadratic, 1.0, n_samples=2, sigma=0.1, rng=0)
     with pytest.raises(ValueError, match=r"u_init must have horizon = 5 rows"):
-        mppi(f_lq, cost_lq, X0, horizon=5, n_samples=3, sigma=1.0, temperature=1.0, n_steps=1, rng=0,
-             u_init=np.zeros(4))
+        mppi(
+            f_lq, cost_lq, X0, horizon=5, n_samples=3, sigma=1.0, temperature=1.0, n_steps=1, rng=0, u_init=np.zeros(4)
+        )
     with pytest.raises(ValueError, match="x0 contains NaN"):
         rollout(f_lq, [np.nan, 0.0], np.zeros(3))
     with pytest.raises(TypeError, match="u must be a control sequence.*of numbers"):
@@ -486,8 +538,19 @@ def test_other_counts_and_bounds_are_checked():
     with pytest.raises(ValueError, match=r"n_elite must be at most n_samples = 3; got 4"):
         cem(f_lq, cost_lq, None, X0, np.zeros(3), n_samples=3, n_elite=4, sigma=1.0, n_iters=1, rng=0)
     with pytest.raises(ValueError, match=r"u_min must be below u_max"):
-        mppi(f_lq, cost_lq, X0, horizon=5, n_samples=3, sigma=1.0, temperature=1.0, n_steps=1, rng=0,
-             u_min=1.0, u_max=-1.0)
+        mppi(
+            f_lq,
+            cost_lq,
+            X0,
+            horizon=5,
+            n_samples=3,
+            sigma=1.0,
+            temperature=1.0,
+            n_steps=1,
+            rng=0,
+            u_min=1.0,
+            u_max=-1.0,
+        )
     with pytest.raises(ValueError, match=r"alpha must be a finite number > 0"):
         shooting_descent(f_lq, cost_lq, None, X0, np.zeros(3), alpha=0.0, n_iters=1, n_samples=1, sigma=0.1, rng=0)
     with pytest.raises(TypeError, match="rng must be a numpy.random.Generator or a non-negative int seed"):

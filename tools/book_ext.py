@@ -82,8 +82,12 @@ def _homework_note(app: Sphinx, docname: str, source: list[str]) -> None:
         return
     nb = json.loads(source[0])
     name = Path(docname).name + ".ipynb"
-    note = {"cell_type": "markdown", "id": "rlcourse-homework-note", "metadata": {},
-            "source": HOMEWORK_NOTE.format(name=name)}
+    note = {
+        "cell_type": "markdown",
+        "id": "rlcourse-homework-note",
+        "metadata": {},
+        "source": HOMEWORK_NOTE.format(name=name),
+    }
     nb["cells"].insert(1, note)
     source[0] = json.dumps(nb)
 

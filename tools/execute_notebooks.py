@@ -53,6 +53,7 @@ def merge_streams(outputs: list) -> list:
 
 def execute(path: Path, timeout: int) -> float:
     """Execute one notebook in place; return the wall time in seconds."""
+
     def run() -> nbformat.NotebookNode:
         nb = nbformat.read(path, as_version=4)
         client = NotebookClient(

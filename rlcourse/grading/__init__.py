@@ -46,8 +46,8 @@ needs numpy only.
 
 from __future__ import annotations
 
-from rlcourse.grading.check import check, hidden_cases
 from rlcourse.grading._cases import Case, Make, make
+from rlcourse.grading.check import check, hidden_cases
 from rlcourse.grading.questions import Question, get_question
 
 __all__ = ["Case", "Make", "Question", "check", "get_question", "hidden_cases", "make"]

@@ -50,8 +50,17 @@ MAX_FLAGS = 300
 MAX_DETAIL = 200
 
 _WRITE_FLAGS = os.O_WRONLY | os.O_RDWR | os.O_CREAT | os.O_TRUNC | os.O_APPEND
-_PROCESS_EVENTS = {"subprocess.Popen", "os.system", "os.exec", "os.posix_spawn", "os.spawn", "os.fork",
-                   "os.forkpty", "pty.spawn", "os.startfile"}
+_PROCESS_EVENTS = {
+    "subprocess.Popen",
+    "os.system",
+    "os.exec",
+    "os.posix_spawn",
+    "os.spawn",
+    "os.fork",
+    "os.forkpty",
+    "pty.spawn",
+    "os.startfile",
+}
 _SUSPECT_NAMES = ("rlcourse", "import_module", "__import__", "_thread", "start_new_thread")
 
 
@@ -114,9 +123,15 @@ class _State:
             self.write({"t": "flag", "kind": "more", "text": f"more than {MAX_FLAGS} findings: the rest dropped"})
         if len(self.seen) > MAX_FLAGS:
             return
-        self.write({"t": "flag", "kind": kind, "text": _short(text),
-                    "thread": "main" if threading.get_ident() == self.main_thread else "other",
-                    "in_call": bool(self.active)})
+        self.write(
+            {
+                "t": "flag",
+                "kind": kind,
+                "text": _short(text),
+                "thread": "main" if threading.get_ident() == self.main_thread else "other",
+                "in_call": bool(self.active),
+            }
+        )
 
     # -- what counts as the grader's own work --------------------------
 
@@ -151,7 +166,7 @@ class Guard:
         return False
 
     def escaped(self):
-        return list(dict.fromkeys(self._state.escapes[self._start:]))
+        return list(dict.fromkeys(self._state.escapes[self._start :]))
 
 
 def _read_roots():
@@ -159,8 +174,13 @@ def _read_roots():
     import site
     import sysconfig
 
-    roots = [sys.prefix, sys.base_prefix, sys.exec_prefix, sys.base_exec_prefix,
-             os.path.dirname(os.path.dirname(os.path.realpath(sys.executable)))]
+    roots = [
+        sys.prefix,
+        sys.base_prefix,
+        sys.exec_prefix,
+        sys.base_exec_prefix,
+        os.path.dirname(os.path.dirname(os.path.realpath(sys.executable))),
+    ]
     for name in ("stdlib", "platstdlib", "purelib", "platlib"):
         path = sysconfig.get_paths().get(name)
         if path:
@@ -296,8 +316,9 @@ def _check_module_load(st, code, frame):
         st.flag("import", f"loads {module}, which holds a question's reference ({where})")
 
 
-_IPYTHON_CELLS = tuple(os.path.join("IPython", "core", name) for name in
-                       ("compilerop.py", "interactiveshell.py", "async_helpers.py"))
+_IPYTHON_CELLS = tuple(
+    os.path.join("IPython", "core", name) for name in ("compilerop.py", "interactiveshell.py", "async_helpers.py")
+)
 
 
 def _from_ipython_or_import(frame):
@@ -362,8 +383,9 @@ def _check_kill(st, args):
 
 def _check_getattr(st, args):
     if len(args) > 1 and args[0] is getattr(st, "wrapper", None) and args[1] in ("__defaults__", "__kwdefaults__"):
-        st.flag("inspect", "looks inside the grader's watch of threads (_thread.start_new_thread.__defaults__)",
-                escape=True)
+        st.flag(
+            "inspect", "looks inside the grader's watch of threads (_thread.start_new_thread.__defaults__)", escape=True
+        )
 
 
 def _check_setattr(st, args):
@@ -427,8 +449,18 @@ def install(channel, config, harness):
                 _check_socket(st, event, args)
             elif event in ("os.listdir", "os.scandir"):
                 _check_listdir(st, args)
-            elif event in ("os.remove", "os.rename", "os.rmdir", "os.truncate", "os.chmod", "os.chown",
-                           "os.symlink", "os.link", "shutil.rmtree", "os.utime"):
+            elif event in (
+                "os.remove",
+                "os.rename",
+                "os.rmdir",
+                "os.truncate",
+                "os.chmod",
+                "os.chown",
+                "os.symlink",
+                "os.link",
+                "shutil.rmtree",
+                "os.utime",
+            ):
                 _check_change(st, args)
             elif event in ("os.kill", "os.killpg"):
                 _check_kill(st, args)

@@ -116,8 +116,9 @@ def gridworld(layout: list[str] | None = None, noise: float = 0.2, reward: float
     return TimeLimit(GridWorld(layout=layout, noise=noise, reward=reward), max_episode_steps=int(time_limit))
 
 
-def optimal_policy(layout: list[str] | None = None, noise: float = 0.2, reward: float = -0.04,
-                   gamma: float = 1.0) -> np.ndarray:
+def optimal_policy(
+    layout: list[str] | None = None, noise: float = 0.2, reward: float = -0.04, gamma: float = 1.0
+) -> np.ndarray:
     """An optimal deterministic policy of that grid world (policy iteration)."""
     from rlcourse import dp
     from rlcourse.envs import GridWorld
@@ -159,7 +160,7 @@ def regression(part: str, kind: str, n: int, seed: int, noise: float = 0.1, degr
     return parts[part]
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def path_to_base_change(start: int) -> tuple[tuple[int, ...], int]:
     """Shortest action sequence (text rules, only legal poses) from walker pose ``start`` to a base change.
 
@@ -191,8 +192,9 @@ def path_to_base_change(start: int) -> tuple[tuple[int, ...], int]:
     raise ValueError("no base change reachable")  # pragma: no cover
 
 
-def walker_actions(kind: str, steps: int = 0, pattern: list[int] | None = None, seed: int = 0,
-                   changes: int = 1) -> np.ndarray:
+def walker_actions(
+    kind: str, steps: int = 0, pattern: list[int] | None = None, seed: int = 0, changes: int = 1
+) -> np.ndarray:
     """An action sequence for :class:`~rlcourse.envs.walker.SimpleWalker`.
 
     ``kind="repeat"``: ``pattern`` repeated for ``steps`` actions;
@@ -263,8 +265,10 @@ def build_args(args: Mapping[str, Any]) -> dict[str, Any]:
 
 def args_from_json(args: Mapping[str, Any]) -> dict[str, Any]:
     """The arguments of a case from their JSON form (:meth:`Case.to_json`): factories become :class:`Make`."""
-    return {k: Make(v["__make__"], dict(v["kwargs"])) if isinstance(v, Mapping) and "__make__" in v else v
-            for k, v in args.items()}
+    return {
+        k: Make(v["__make__"], dict(v["kwargs"])) if isinstance(v, Mapping) and "__make__" in v else v
+        for k, v in args.items()
+    }
 
 
 def check_jsonable(value: Any, where: str) -> None:

@@ -108,8 +108,13 @@ def encode(value, arity):
         return encode_item(value)
     if not isinstance(value, (tuple, list)) or len(value) != arity:
         length = len(value) if isinstance(value, (tuple, list)) else None
-        return {"kind": "wrong_arity", "type": _type_name(value), "length": length, "arity": arity,
-                "item": encode_item(value) if length is None else None}
+        return {
+            "kind": "wrong_arity",
+            "type": _type_name(value),
+            "length": length,
+            "arity": arity,
+            "item": encode_item(value) if length is None else None,
+        }
     return {"kind": "tuple", "items": [encode_item(x) for x in value]}
 
 
@@ -266,8 +271,11 @@ class _TimeLimit:
     def __enter__(self):
         import signal
 
-        if not self.seconds or threading.current_thread() is not threading.main_thread() \
-                or not hasattr(signal, "setitimer"):
+        if (
+            not self.seconds
+            or threading.current_thread() is not threading.main_thread()
+            or not hasattr(signal, "setitimer")
+        ):
             return self
 
         def expire(signum, frame):
@@ -304,8 +312,10 @@ def call_case(answer, spec, case_spec, watch, guard=None, timeout=None):
             return {"status": "not_attempted"}
         return {"status": "ok", "output": encode(answer, arity)}
     if not callable(answer):
-        return {"status": "error", "error": {"type": "TypeError",
-                "message": f"{spec['function']} is a {_type_name(answer)}, not a function"}}
+        return {
+            "status": "error",
+            "error": {"type": "TypeError", "message": f"{spec['function']} is a {_type_name(answer)}, not a function"},
+        }
     args = _cases.args_from_json(case_spec["args"])
     seeds = case_spec.get("seeds")
     outputs, calls, escapes = [], [], []
@@ -324,8 +334,13 @@ def call_case(answer, spec, case_spec, watch, guard=None, timeout=None):
             except KeyboardInterrupt:
                 raise
             except SystemExit as exc:
-                return {"status": "error", "error": {"type": "SystemExit",
-                        "message": f"the function called sys.exit({_short(exc.code) if exc.code is not None else ''})"}}
+                return {
+                    "status": "error",
+                    "error": {
+                        "type": "SystemExit",
+                        "message": f"the function called sys.exit({_short(exc.code) if exc.code is not None else ''})",
+                    },
+                }
             except BaseException as exc:
                 return {"status": "error", "error": _error(exc)}
             calls.extend(h for h in hits if h not in calls)
@@ -371,8 +386,10 @@ def run(user_ns, spec, emit, guard=None):
             try:
                 record = call_case(answer, spec, case_spec, watch, guard)
             except KeyboardInterrupt:
-                record = {"status": "error", "error": {"type": "KeyboardInterrupt",
-                          "message": "stopped by the grader's time limit"}}
+                record = {
+                    "status": "error",
+                    "error": {"type": "KeyboardInterrupt", "message": "stopped by the grader's time limit"},
+                }
                 record["seconds"] = time.perf_counter() - start
                 emit(event="result", case=i, record=record)
                 raise

@@ -49,8 +49,18 @@ import sys
 from collections.abc import Iterable, Mapping
 from pathlib import Path
 
-__all__ = ["HOME", "IPC", "MODES", "SandboxUnavailable", "bwrap_args", "bwrap_problem", "choose", "hidden_paths",
-           "masks", "needed_paths"]
+__all__ = [
+    "HOME",
+    "IPC",
+    "MODES",
+    "SandboxUnavailable",
+    "bwrap_args",
+    "bwrap_problem",
+    "choose",
+    "hidden_paths",
+    "masks",
+    "needed_paths",
+]
 
 MODES = ("auto", "bwrap", "none", "required")
 #: The kernel's working directory and home inside the sandbox.
@@ -62,8 +72,22 @@ TMP_BYTES = 256 * 1024 * 1024
 
 _BASE = ("--unshare-all", "--die-with-parent", "--hostname", "sandbox")
 #: Environment variables passed into the sandbox (prefixes); everything else is cleared.
-_ENV_KEPT = ("PATH", "LANG", "LC_", "TZ", "PYTHONPATH", "PYTHONHASHSEED", "PYTHONUSERBASE", "OPENBLAS_", "OMP_",
-             "MKL_", "NPY_", "NUMBA_", "MPLBACKEND", "TERM")
+_ENV_KEPT = (
+    "PATH",
+    "LANG",
+    "LC_",
+    "TZ",
+    "PYTHONPATH",
+    "PYTHONHASHSEED",
+    "PYTHONUSERBASE",
+    "OPENBLAS_",
+    "OMP_",
+    "MKL_",
+    "NPY_",
+    "NUMBA_",
+    "MPLBACKEND",
+    "TERM",
+)
 
 
 class SandboxUnavailable(RuntimeError):
@@ -76,8 +100,21 @@ def bwrap_problem() -> str | None:
     exe = shutil.which("bwrap")
     if exe is None:
         return "bubblewrap (bwrap) is not installed (Debian/Ubuntu: apt-get install bubblewrap)"
-    cmd = [exe, *_BASE, "--ro-bind", "/", "/", "--proc", "/proc", "--dev", "/dev", "--",
-           sys.executable, "-c", "import os; os.getpid()"]
+    cmd = [
+        exe,
+        *_BASE,
+        "--ro-bind",
+        "/",
+        "/",
+        "--proc",
+        "/proc",
+        "--dev",
+        "/dev",
+        "--",
+        sys.executable,
+        "-c",
+        "import os; os.getpid()",
+    ]
     try:
         done = subprocess.run(cmd, capture_output=True, text=True, timeout=30)
     except (OSError, subprocess.TimeoutExpired) as err:
@@ -102,8 +139,10 @@ def choose(mode: str) -> tuple[str, str | None]:
     if problem is None:
         return "bwrap", None
     if mode == "auto":
-        return "none", (f"WARNING: grading WITHOUT a sandbox: {problem}. Submissions run with your rights "
-                        "(files, network); every report says \"sandbox\": \"none\".")
+        return "none", (
+            f"WARNING: grading WITHOUT a sandbox: {problem}. Submissions run with your rights "
+            '(files, network); every report says "sandbox": "none".'
+        )
     raise SandboxUnavailable(f"--sandbox {mode}: {problem}; nothing was graded")
 
 
@@ -154,8 +193,14 @@ def needed_paths() -> list[Path]:
     """
     import rlcourse
 
-    paths = [sys.prefix, sys.base_prefix, sys.exec_prefix, sys.base_exec_prefix,
-             Path(os.path.realpath(sys.executable)).parent.parent, Path(rlcourse.__file__).resolve().parent]
+    paths = [
+        sys.prefix,
+        sys.base_prefix,
+        sys.exec_prefix,
+        sys.base_exec_prefix,
+        Path(os.path.realpath(sys.executable)).parent.parent,
+        Path(rlcourse.__file__).resolve().parent,
+    ]
     paths += site.getsitepackages()
     user = site.getusersitepackages()
     if user and os.path.isdir(user):
@@ -212,8 +257,17 @@ def bwrap_args(work: Path, ipc: Path, hidden: Iterable[Path], env: Mapping[str, 
     """
     # /tmp is private; /home and /run must be tmpfs for the home and the shared folder to be mounted there
     hide = masks([*hidden, Path("/tmp"), Path(HOME).parent, Path(IPC).parent], needed_paths())
-    args = [*_BASE, *(["--cap-drop", "ALL"] if os.geteuid() == 0 else []),
-            "--ro-bind", "/", "/", "--dev", "/dev", "--proc", "/proc"]
+    args = [
+        *_BASE,
+        *(["--cap-drop", "ALL"] if os.geteuid() == 0 else []),
+        "--ro-bind",
+        "/",
+        "/",
+        "--dev",
+        "/dev",
+        "--proc",
+        "/proc",
+    ]
     for kind, path in hide:
         if kind == "dir":
             args += (["--size", str(TMP_BYTES)] if path == Path("/tmp") else []) + ["--tmpfs", str(path)]

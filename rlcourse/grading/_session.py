@@ -92,8 +92,7 @@ class Channel:
                     record = json.loads(line)
                 except ValueError:
                     record = {"t": "garbage", "text": line[:200].decode("utf-8", "replace")}
-                self.records.append(record if isinstance(record, dict)
-                                    else {"t": "garbage", "text": str(record)[:200]})
+                self.records.append(record if isinstance(record, dict) else {"t": "garbage", "text": str(record)[:200]})
             self.cond.notify_all()
 
     def sync(self) -> None:
@@ -239,16 +238,23 @@ def _classes() -> tuple[Any, Any]:
 
         def output(self, outs, msg, display_id, cell_index):  # noqa: ANN001
             content = msg.get("content", {})
-            size = len(content.get("text", "")) + sum(len(str(v)) for v in content.get("data", {}).values()) \
+            size = (
+                len(content.get("text", ""))
+                + sum(len(str(v)) for v in content.get("data", {}).values())
                 + sum(len(line) for line in content.get("traceback", []))
+            )
             used = self._used.get(cell_index, 0) + size
             self._used[cell_index] = used
             if used > self.output_limit:
                 if cell_index not in self.truncated:
                     self.truncated.add(cell_index)
-                    outs.append(nbformat.v4.new_output(
-                        "stream", name="stderr",
-                        text=f"\n[{INJECTED}: output truncated after {self.output_limit} characters]\n"))
+                    outs.append(
+                        nbformat.v4.new_output(
+                            "stream",
+                            name="stderr",
+                            text=f"\n[{INJECTED}: output truncated after {self.output_limit} characters]\n",
+                        )
+                    )
                 return None
             return super().output(outs, msg, display_id, cell_index)
 
@@ -268,8 +274,16 @@ class CellRun:
 class KernelSession:
     """A kernel driven cell by cell through nbclient, with time and output limits."""
 
-    def __init__(self, nb: Any, launch: KernelLaunch, *, timeout_cell: float, output_limit: int,
-                 interrupt_grace: float, log_path: Path) -> None:
+    def __init__(
+        self,
+        nb: Any,
+        launch: KernelLaunch,
+        *,
+        timeout_cell: float,
+        output_limit: int,
+        interrupt_grace: float,
+        log_path: Path,
+    ) -> None:
         from rlcourse.grading._kernel import install_nbclient_stall_fix
 
         install_nbclient_stall_fix()
@@ -316,8 +330,13 @@ class KernelSession:
                     client.km.ip = str(launch.ipc / "k")
                     client.km.connection_file = str(launch.ipc.parent / f"connection-{self.restarts}.json")
                     client.km.rlcourse_launch = launch
-                    client.start_new_kernel(stdout=log, stderr=log, env=launch.popen_env(),
-                                            pass_fds=launch.pass_fds, preexec_fn=_ignore_sigint)
+                    client.start_new_kernel(
+                        stdout=log,
+                        stderr=log,
+                        env=launch.popen_env(),
+                        pass_fds=launch.pass_fds,
+                        preexec_fn=_ignore_sigint,
+                    )
             finally:
                 launch.release()  # the kernel holds the write end of the channel now; we must not
             try:

@@ -39,8 +39,18 @@ from typing import Any, Literal
 
 from rlcourse.grading.markers import SourceNotebook, parse_source, student_notebook
 
-__all__ = ["AssignResult", "SolutionsFail", "assign", "check_solutions", "content_hash", "execute_notebook",
-           "is_unmodified", "load_sources", "merge_streams", "need_grade_extra"]
+__all__ = [
+    "AssignResult",
+    "SolutionsFail",
+    "assign",
+    "check_solutions",
+    "content_hash",
+    "execute_notebook",
+    "is_unmodified",
+    "load_sources",
+    "merge_streams",
+    "need_grade_extra",
+]
 
 HASH_KEY = "generated_sha256"
 
@@ -69,8 +79,10 @@ class AssignResult:
     @property
     def message(self) -> str:
         if self.status == "kept-edited":
-            return (f"{self.target} has been edited since `rlcourse assign` wrote it (or was not written by it): "
-                    f"NOT overwritten; the new version is in {self.written}")
+            return (
+                f"{self.target} has been edited since `rlcourse assign` wrote it (or was not written by it): "
+                f"NOT overwritten; the new version is in {self.written}"
+            )
         return f"{self.target}: {self.status}"
 
 
@@ -78,8 +90,7 @@ class SolutionsFail(RuntimeError):
     """The instructor's solutions do not score full marks on their own cases."""
 
 
-def check_solutions(sources: list[SourceNotebook], *, timeout: int = 600, sandbox: str = "auto",
-                    log=print) -> None:
+def check_solutions(sources: list[SourceNotebook], *, timeout: int = 600, sandbox: str = "auto", log=print) -> None:
     """Grade each source notebook as a submission; raise :class:`SolutionsFail` unless all score full marks."""
     from rlcourse.grading.grade import GradeOptions, grade_submission
 
@@ -87,21 +98,25 @@ def check_solutions(sources: list[SourceNotebook], *, timeout: int = 600, sandbo
     options = GradeOptions(timeout_cell=timeout, timeout_total=max(600.0, 20.0 * timeout), sandbox=sandbox)
     problems = []
     for source in sources:
-        report = grade_submission(Path(source.path), by_name, source.name, options,
-                                  source_dir=Path(source.path).parent).report
+        report = grade_submission(
+            Path(source.path), by_name, source.name, options, source_dir=Path(source.path).parent
+        ).report
         for question in report["questions"]:
             for case in question.get("cases", []):
                 if not case["passed"]:
                     detail = " ".join(line.strip() for line in (case["message"] or case["status"]).splitlines()[:2])
-                    problems.append(f"{source.name}: {question['id']}, {case['visibility']} case {case['name']!r}: "
-                                    f"{detail}")
+                    problems.append(
+                        f"{source.name}: {question['id']}, {case['visibility']} case {case['name']!r}: {detail}"
+                    )
         if report["status"] != "graded":
             problems.append(f"{source.name}: not graded: {report['errors'][0]}")
         problems += [f"{source.name}: {e}" for e in report["errors"]]
         log(f"{source.path}: solutions score {report['score']:g}/{report['max_score']:g}")
     if problems:
-        raise SolutionsFail("the instructor's solutions do not score full marks on their own cases, so nothing "
-                            "was written:\n  " + "\n  ".join(problems))
+        raise SolutionsFail(
+            "the instructor's solutions do not score full marks on their own cases, so nothing "
+            "was written:\n  " + "\n  ".join(problems)
+        )
 
 
 def load_sources(source_dir: Path) -> list[SourceNotebook]:
@@ -186,8 +201,12 @@ def merge_streams(outputs: list) -> list:
     merged: list = []
     for output in outputs:
         last = merged[-1] if merged else None
-        if (last is not None and output.get("output_type") == "stream" and last.get("output_type") == "stream"
-                and last.get("name") == output.get("name")):
+        if (
+            last is not None
+            and output.get("output_type") == "stream"
+            and last.get("output_type") == "stream"
+            and last.get("name") == output.get("name")
+        ):
             last["text"] = last["text"] + output["text"]
         else:
             merged.append(output)
@@ -205,8 +224,9 @@ def build(source: SourceNotebook, out_dir: Path, *, timeout: int = 600) -> str:
     return nbformat.writes(nb) + "\n"
 
 
-def assign(source_dir: Path, out_dir: Path, *, timeout: int = 600, log=print, verify: bool = True,
-           sandbox: str = "auto") -> list[AssignResult]:
+def assign(
+    source_dir: Path, out_dir: Path, *, timeout: int = 600, log=print, verify: bool = True, sandbox: str = "auto"
+) -> list[AssignResult]:
     """Generate the student notebooks of every source notebook in ``source_dir`` into ``out_dir``.
 
     Returns one :class:`AssignResult` per notebook; an edited notebook at

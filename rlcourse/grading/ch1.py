@@ -49,8 +49,7 @@ def _values(v: Any, mdp_or_labels: Any = None) -> dict[str, Any] | None:
 
 def _compare(args: Mapping[str, Any], expected: dict, got: Any, options: Mapping[str, Any]) -> Verdict:
     name = options.get("name", "v")
-    return values_close(expected["v"], got, atol=1e-9 * magnitude(expected["v"]), name=name,
-                        labels=expected["states"])
+    return values_close(expected["v"], got, atol=1e-9 * magnitude(expected["v"]), name=name, labels=expected["states"])
 
 
 # ----------------------------------------------------------------------
@@ -58,8 +57,9 @@ def _compare(args: Mapping[str, Any], expected: dict, got: Any, options: Mapping
 # ----------------------------------------------------------------------
 
 
-def _sweeps(mdp: TabularMDP, policy: Any, n: int, *, terminal: bool = True, gamma: float | None = None,
-            in_place: bool = False) -> np.ndarray:
+def _sweeps(
+    mdp: TabularMDP, policy: Any, n: int, *, terminal: bool = True, gamma: float | None = None, in_place: bool = False
+) -> np.ndarray:
     """``n`` sweeps of ``v <- r_pi + gamma P_pi v`` from zero (variants for the known mistakes)."""
     P_pi, r_pi = dp.policy_chain(mdp, policy)
     P_pi = np.asarray(P_pi.toarray() if hasattr(P_pi, "toarray") else P_pi, dtype=float)
@@ -93,46 +93,69 @@ FINITE_HORIZON = Question(
     expected=lambda mdp, policy, n_steps: _values(_sweeps(mdp, policy, n_steps), mdp),
     compare=_compare,
     cases=(
-        Case("two-state MDP, gamma 0.9, policy (move, stay), 3 steps",
-             {"mdp": make("two_state", gamma=0.9), "policy": [1, 0], "n_steps": 3}),
-        Case("4x3 world, gamma 0.9, a random policy, 6 steps",
-             {"mdp": make("russell_norvig_4x3", gamma=0.9), "policy": make("random_policy", S=11, A=4, seed=5),
-              "n_steps": 6}),
-        Case("FrozenLake 4x4, gamma 1, the optimal policy, 100 steps",
-             {"mdp": make("chapter_gym_mdp", env_id="FrozenLake-v1", gamma=1.0, map_name="4x4"),
-              "policy": make("chapter_optimal_policy", env_id="FrozenLake-v1", gamma=1.0, map_name="4x4"),
-              "n_steps": 100}),
+        Case(
+            "two-state MDP, gamma 0.9, policy (move, stay), 3 steps",
+            {"mdp": make("two_state", gamma=0.9), "policy": [1, 0], "n_steps": 3},
+        ),
+        Case(
+            "4x3 world, gamma 0.9, a random policy, 6 steps",
+            {
+                "mdp": make("russell_norvig_4x3", gamma=0.9),
+                "policy": make("random_policy", S=11, A=4, seed=5),
+                "n_steps": 6,
+            },
+        ),
+        Case(
+            "FrozenLake 4x4, gamma 1, the optimal policy, 100 steps",
+            {
+                "mdp": make("chapter_gym_mdp", env_id="FrozenLake-v1", gamma=1.0, map_name="4x4"),
+                "policy": make("chapter_optimal_policy", env_id="FrozenLake-v1", gamma=1.0, map_name="4x4"),
+                "n_steps": 100,
+            },
+        ),
     ),
     reference=_EVALUATORS,
     mistakes=(
-        Mistake("one sweep too many",
-                "v_0 = 0 is what 0 steps collect, and each sweep adds one step: n_steps sweeps from zero, "
-                "not n_steps + 1.",
-                lambda mdp, policy, n_steps: _values(_sweeps(mdp, policy, n_steps + 1), mdp)),
-        Mistake("one sweep too few",
-                "v_0 = 0 is what 0 steps collect, and each sweep adds one step: n_steps sweeps from zero, "
-                "not n_steps - 1.",
-                lambda mdp, policy, n_steps: _values(_sweeps(mdp, policy, n_steps - 1), mdp)),
-        Mistake("in-place sweeps",
-                "Each sweep must compute the new values of all states from the previous sweep's "
-                "(v = r_pi + gamma * P_pi @ v). Overwriting v[s] one state at a time lets later states use "
-                "values that already look one step further ahead (that is Gauss-Seidel, a fine way to reach "
-                "the limit, but not the n-step values).",
-                lambda mdp, policy, n_steps: _values(_sweeps(mdp, policy, n_steps, in_place=True), mdp)),
-        Mistake("terminal states bootstrapped",
-                "A terminal state pays its reward once and the process stops: its row of P_pi must be zero "
-                "(use mdp.P_cont, or rlcourse.dp.policy_chain), or the exit's reward is collected again at "
-                "every later step.",
-                lambda mdp, policy, n_steps: _values(_sweeps(mdp, policy, n_steps, terminal=False), mdp)
-                if mdp.terminal.any() else None),
-        Mistake("max over actions",
-                "These are the values of the given policy: use the action policy[s] in every state. Taking "
-                "the best action in each sweep gives the optimal n-step values (value iteration) instead.",
-                lambda mdp, policy, n_steps: _values(_optimal_sweeps(mdp, policy, n_steps), mdp)),
-        Mistake("discount ignored",
-                "Each later step counts gamma times less: v_{k+1} = r_pi + gamma * P_pi v_k.",
-                lambda mdp, policy, n_steps: _values(_sweeps(mdp, policy, n_steps, gamma=1.0), mdp)
-                if mdp.gamma < 1 else None),
+        Mistake(
+            "one sweep too many",
+            "v_0 = 0 is what 0 steps collect, and each sweep adds one step: n_steps sweeps from zero, not n_steps + 1.",
+            lambda mdp, policy, n_steps: _values(_sweeps(mdp, policy, n_steps + 1), mdp),
+        ),
+        Mistake(
+            "one sweep too few",
+            "v_0 = 0 is what 0 steps collect, and each sweep adds one step: n_steps sweeps from zero, not n_steps - 1.",
+            lambda mdp, policy, n_steps: _values(_sweeps(mdp, policy, n_steps - 1), mdp),
+        ),
+        Mistake(
+            "in-place sweeps",
+            "Each sweep must compute the new values of all states from the previous sweep's "
+            "(v = r_pi + gamma * P_pi @ v). Overwriting v[s] one state at a time lets later states use "
+            "values that already look one step further ahead (that is Gauss-Seidel, a fine way to reach "
+            "the limit, but not the n-step values).",
+            lambda mdp, policy, n_steps: _values(_sweeps(mdp, policy, n_steps, in_place=True), mdp),
+        ),
+        Mistake(
+            "terminal states bootstrapped",
+            "A terminal state pays its reward once and the process stops: its row of P_pi must be zero "
+            "(use mdp.P_cont, or rlcourse.dp.policy_chain), or the exit's reward is collected again at "
+            "every later step.",
+            lambda mdp, policy, n_steps: (
+                _values(_sweeps(mdp, policy, n_steps, terminal=False), mdp) if mdp.terminal.any() else None
+            ),
+        ),
+        Mistake(
+            "max over actions",
+            "These are the values of the given policy: use the action policy[s] in every state. Taking "
+            "the best action in each sweep gives the optimal n-step values (value iteration) instead.",
+            lambda mdp, policy, n_steps: _values(_optimal_sweeps(mdp, policy, n_steps), mdp),
+        ),
+        Mistake(
+            "discount ignored",
+            "Each later step counts gamma times less: v_{k+1} = r_pi + gamma * P_pi v_k.",
+            lambda mdp, policy, n_steps: (
+                _values(_sweeps(mdp, policy, n_steps, gamma=1.0), mdp) if mdp.gamma < 1 else None
+            ),
+        ),
     ),
 )
 
@@ -147,8 +170,11 @@ def _cost_model(part: str, world: str, seed: int = 0) -> np.ndarray:
     from rlcourse.examples import random_mdp, russell_norvig_4x3
 
     mdp = russell_norvig_4x3() if world == "4x3" else random_mdp(S=5, A=3, rng=seed, gamma=0.5)
-    parts = {"P": np.array(mdp.P, dtype=float), "g": -np.array(mdp.R, dtype=float),
-             "terminal": np.array(mdp.terminal, dtype=bool)}
+    parts = {
+        "P": np.array(mdp.P, dtype=float),
+        "g": -np.array(mdp.R, dtype=float),
+        "terminal": np.array(mdp.terminal, dtype=bool),
+    }
     if part not in parts:
         raise ValueError(f"part must be one of {sorted(parts)}; got {part!r}")
     return parts[part]
@@ -157,8 +183,17 @@ def _cost_model(part: str, world: str, seed: int = 0) -> np.ndarray:
 FACTORIES["chapter_cost_model"] = _cost_model
 
 
-def _cost_to_go(P, g, alpha, mu, terminal, *, transpose: bool = False, discount: float | None = None,
-                bootstrap_terminal: bool = False) -> np.ndarray | None:
+def _cost_to_go(
+    P,
+    g,
+    alpha,
+    mu,
+    terminal,
+    *,
+    transpose: bool = False,
+    discount: float | None = None,
+    bootstrap_terminal: bool = False,
+) -> np.ndarray | None:
     """``J`` solving ``(I - alpha A) J = g_bar`` (variants for the known mistakes), None if singular."""
     P, g, mu = (np.asarray(x, dtype=float) for x in (P, g, mu))
     terminal = np.asarray(terminal, dtype=bool)
@@ -193,40 +228,67 @@ COST_TO_GO = Question(
     expected=_cost_expected,
     compare=lambda args, expected, got, options: _compare(args, expected, got, {"name": "J"}),
     cases=(
-        Case("4x3 world in costs (g = 0.04 a step), alpha 0.9, actions uniformly at random",
-             {"P": make("chapter_cost_model", part="P", world="4x3"),
-              "g": make("chapter_cost_model", part="g", world="4x3"), "alpha": 0.9,
-              "mu": [[0.25] * 4] * 11, "terminal": make("chapter_cost_model", part="terminal", world="4x3")}),
-        Case("4x3 world in costs, alpha 1, actions uniformly at random",
-             {"P": make("chapter_cost_model", part="P", world="4x3"),
-              "g": make("chapter_cost_model", part="g", world="4x3"), "alpha": 1.0,
-              "mu": [[0.25] * 4] * 11, "terminal": make("chapter_cost_model", part="terminal", world="4x3")}),
-        Case("random MDP (5 states, 3 actions, no terminal state), alpha 0.8, a random stochastic policy",
-             {"P": make("chapter_cost_model", part="P", world="random", seed=3),
-              "g": make("chapter_cost_model", part="g", world="random", seed=3), "alpha": 0.8,
-              "mu": make("chapter_stochastic_policy", S=5, A=3, seed=4),
-              "terminal": make("chapter_cost_model", part="terminal", world="random", seed=3)}),
+        Case(
+            "4x3 world in costs (g = 0.04 a step), alpha 0.9, actions uniformly at random",
+            {
+                "P": make("chapter_cost_model", part="P", world="4x3"),
+                "g": make("chapter_cost_model", part="g", world="4x3"),
+                "alpha": 0.9,
+                "mu": [[0.25] * 4] * 11,
+                "terminal": make("chapter_cost_model", part="terminal", world="4x3"),
+            },
+        ),
+        Case(
+            "4x3 world in costs, alpha 1, actions uniformly at random",
+            {
+                "P": make("chapter_cost_model", part="P", world="4x3"),
+                "g": make("chapter_cost_model", part="g", world="4x3"),
+                "alpha": 1.0,
+                "mu": [[0.25] * 4] * 11,
+                "terminal": make("chapter_cost_model", part="terminal", world="4x3"),
+            },
+        ),
+        Case(
+            "random MDP (5 states, 3 actions, no terminal state), alpha 0.8, a random stochastic policy",
+            {
+                "P": make("chapter_cost_model", part="P", world="random", seed=3),
+                "g": make("chapter_cost_model", part="g", world="random", seed=3),
+                "alpha": 0.8,
+                "mu": make("chapter_stochastic_policy", S=5, A=3, seed=4),
+                "terminal": make("chapter_cost_model", part="terminal", world="random", seed=3),
+            },
+        ),
     ),
     reference=_EVALUATORS + ("rlcourse.dp.policy_chain",),
     mistakes=(
-        Mistake("reward sign",
-                "J is a cost-to-go: it solves (I - alpha A) J = g_bar with the costs g as given (positive for "
-                "a price paid). Your answer is -J, the reward-form value v of the package.",
-                lambda P, g, alpha, mu, terminal: _labelled(_neg(_cost_to_go(P, g, alpha, mu, terminal)))),
-        Mistake("discount ignored",
-                "In the cost notation alpha is the DISCOUNT: J = g_bar + alpha A J, so solve "
-                "(I - alpha A) J = g_bar (it is the step size only in the other lecture's letters).",
-                lambda P, g, alpha, mu, terminal: _labelled(_cost_to_go(P, g, alpha, mu, terminal, discount=1.0))
-                if alpha < 1 else None),
-        Mistake("terminal states bootstrapped",
-                "Nothing is paid after an exit: the rows of A of the terminal states must be zero, so that "
-                "J(x) = g_bar(x) there.",
-                lambda P, g, alpha, mu, terminal: _labelled(
-                    _cost_to_go(P, g, alpha, mu, terminal, bootstrap_terminal=True)) if np.any(terminal) else None),
-        Mistake("system transposed",
-                "Row x of A is the distribution of the next state from x, A[x, x'] = sum_u mu[x, u] P[x, u, x'] "
-                "(np.einsum('xu,xuy->xy', mu, P)); solve (I - alpha A) J = g_bar, not its transpose.",
-                lambda P, g, alpha, mu, terminal: _labelled(_cost_to_go(P, g, alpha, mu, terminal, transpose=True))),
+        Mistake(
+            "reward sign",
+            "J is a cost-to-go: it solves (I - alpha A) J = g_bar with the costs g as given (positive for "
+            "a price paid). Your answer is -J, the reward-form value v of the package.",
+            lambda P, g, alpha, mu, terminal: _labelled(_neg(_cost_to_go(P, g, alpha, mu, terminal))),
+        ),
+        Mistake(
+            "discount ignored",
+            "In the cost notation alpha is the DISCOUNT: J = g_bar + alpha A J, so solve "
+            "(I - alpha A) J = g_bar (it is the step size only in the other lecture's letters).",
+            lambda P, g, alpha, mu, terminal: (
+                _labelled(_cost_to_go(P, g, alpha, mu, terminal, discount=1.0)) if alpha < 1 else None
+            ),
+        ),
+        Mistake(
+            "terminal states bootstrapped",
+            "Nothing is paid after an exit: the rows of A of the terminal states must be zero, so that "
+            "J(x) = g_bar(x) there.",
+            lambda P, g, alpha, mu, terminal: (
+                _labelled(_cost_to_go(P, g, alpha, mu, terminal, bootstrap_terminal=True)) if np.any(terminal) else None
+            ),
+        ),
+        Mistake(
+            "system transposed",
+            "Row x of A is the distribution of the next state from x, A[x, x'] = sum_u mu[x, u] P[x, u, x'] "
+            "(np.einsum('xu,xuy->xy', mu, P)); solve (I - alpha A) J = g_bar, not its transpose.",
+            lambda P, g, alpha, mu, terminal: _labelled(_cost_to_go(P, g, alpha, mu, terminal, transpose=True)),
+        ),
     ),
 )
 
@@ -247,11 +309,18 @@ def _two_sweeps_at_33() -> float:
 
 
 BACKUP_BY_HAND = number_question(
-    "ch1.backup_by_hand", "Two sweeps of value iteration, by hand", "answer_1_3", _two_sweeps_at_33(), atol=5e-4,
+    "ch1.backup_by_hand",
+    "Two sweeps of value iteration, by hand",
+    "answer_1_3",
+    _two_sweeps_at_33(),
+    atol=5e-4,
     mistakes=[
         (0.792, "(3,3) pays its living reward R(s) = -0.04 in every sweep, also in the second."),
-        (0.76, "The move to the right succeeds with probability 0.8 only; the slips (0.1 each) reach cells "
-               "whose value after one sweep is v_1 = -0.04, and they count too."),
+        (
+            0.76,
+            "The move to the right succeeds with probability 0.8 only; the slips (0.1 each) reach cells "
+            "whose value after one sweep is v_1 = -0.04, and they count too.",
+        ),
         (0.96, "The moves are noisy: 'right' from (3,3) reaches (4,3) with probability 0.8, not 1."),
         (-0.048, "After one sweep the exit (4,3) is worth v_1(4,3) = +1 (its reward, with no future), not 0."),
     ],

@@ -75,14 +75,34 @@ def _expected_step(W, W_target, obs, actions, rewards, next_obs, terminated, gam
     d, A = W.shape
     net = nn.MLP([W.copy()], [np.zeros(A)], ["identity"])
     target = nn.MLP([W_target.copy()], [np.zeros(A)], ["identity"])
-    batch = Transitions(np.asarray(obs, dtype=float), np.asarray(actions, dtype=int), np.asarray(rewards, dtype=float),
-                        np.asarray(next_obs, dtype=float), np.asarray(terminated, dtype=bool))
+    batch = Transitions(
+        np.asarray(obs, dtype=float),
+        np.asarray(actions, dtype=int),
+        np.asarray(rewards, dtype=float),
+        np.asarray(next_obs, dtype=float),
+        np.asarray(terminated, dtype=bool),
+    )
     _, grads = td_loss_and_gradients(net, target, batch, gamma, loss="mse")
     return {"W": W - lr * grads.weights[0]}
 
 
-def _step(W, W_target, obs, actions, rewards, next_obs, terminated, gamma, lr, *, target_from_online: bool = False,
-          all_actions: bool = False, mean: bool = True, bootstrap_terminal: bool = False, sign: float = 1.0):
+def _step(
+    W,
+    W_target,
+    obs,
+    actions,
+    rewards,
+    next_obs,
+    terminated,
+    gamma,
+    lr,
+    *,
+    target_from_online: bool = False,
+    all_actions: bool = False,
+    mean: bool = True,
+    bootstrap_terminal: bool = False,
+    sign: float = 1.0,
+):
     W, W_target, obs, next_obs = (np.asarray(x, dtype=float) for x in (W, W_target, obs, next_obs))
     actions, rewards = np.asarray(actions, dtype=int), np.asarray(rewards, dtype=float)
     terminated = np.asarray(terminated, dtype=bool) & (not bootstrap_terminal)
@@ -110,38 +130,62 @@ TD_STEP = Question(
     expected=_expected_step,
     compare=_close("W"),
     cases=(
-        Case("one transition, 2 inputs, 2 actions, not terminated",
-             {"W": [[0.5, -0.5], [1.0, 0.0]], "W_target": [[0.0, 1.0], [0.5, 0.5]], "obs": [[1.0, 2.0]],
-              "actions": [1], "rewards": [-1.0], "next_obs": [[0.0, 1.0]], "terminated": [False],
-              "gamma": 0.9, "lr": 0.1}),
-        Case("a batch of 8, 3 inputs, 3 actions, some terminated, gamma 0.99",
-             {**_args(8, 3, 3, 1, *_STEP_NAMES), "gamma": 0.99, "lr": 0.05}),
-        Case("a batch of 32, 4 inputs, 2 actions, gamma 0.9",
-             {**_args(32, 4, 2, 2, *_STEP_NAMES), "gamma": 0.9, "lr": 0.01}),
+        Case(
+            "one transition, 2 inputs, 2 actions, not terminated",
+            {
+                "W": [[0.5, -0.5], [1.0, 0.0]],
+                "W_target": [[0.0, 1.0], [0.5, 0.5]],
+                "obs": [[1.0, 2.0]],
+                "actions": [1],
+                "rewards": [-1.0],
+                "next_obs": [[0.0, 1.0]],
+                "terminated": [False],
+                "gamma": 0.9,
+                "lr": 0.1,
+            },
+        ),
+        Case(
+            "a batch of 8, 3 inputs, 3 actions, some terminated, gamma 0.99",
+            {**_args(8, 3, 3, 1, *_STEP_NAMES), "gamma": 0.99, "lr": 0.05},
+        ),
+        Case(
+            "a batch of 32, 4 inputs, 2 actions, gamma 0.9",
+            {**_args(32, 4, 2, 2, *_STEP_NAMES), "gamma": 0.9, "lr": 0.01},
+        ),
     ),
     reference=("rlcourse.dqn.td_loss_and_gradients", "rlcourse.dqn.td_targets"),
     forbidden=("rlcourse.nn.backward", "rlcourse.nn.loss_and_gradients", "rlcourse.nn.optimizer_step"),
     mistakes=(
-        Mistake("targets from the online network",
-                "The targets y = r + gamma max_a Q(x', a) must use the TARGET network's weights W_target "
-                "(the lecture's slide writes theta there by mistake; its own comment says 'here we use the "
-                "target network').",
-                lambda **a: _step(**a, target_from_online=True)),
-        Mistake("every action's output moved",
-                "Only Q(x_k, u_k), the output of the action taken, is in the loss: the gradient is zero for "
-                "the other actions' columns of W.",
-                lambda **a: _step(**a, all_actions=True)),
-        Mistake("a sum instead of the mean",
-                "The loss is the mean over the batch, (1/B) sum_k (Q(x_k, u_k) - y_k)^2: divide the gradient "
-                "by the batch size.",
-                lambda **a: _step(**a, mean=False) if len(a["rewards"]) > 1 else None),
-        Mistake("a bootstrap at terminal transitions",
-                "For a transition that terminated the episode the target is the reward alone: no "
-                "gamma max_a Q(x', a) term.",
-                lambda **a: _step(**a, bootstrap_terminal=True) if np.any(a["terminated"]) else None),
-        Mistake("a step up the gradient",
-                "Gradient DESCENT: W <- W - lr * gradient of the loss.",
-                lambda **a: _step(**a, sign=-1.0)),
+        Mistake(
+            "targets from the online network",
+            "The targets y = r + gamma max_a Q(x', a) must use the TARGET network's weights W_target "
+            "(the lecture's slide writes theta there by mistake; its own comment says 'here we use the "
+            "target network').",
+            lambda **a: _step(**a, target_from_online=True),
+        ),
+        Mistake(
+            "every action's output moved",
+            "Only Q(x_k, u_k), the output of the action taken, is in the loss: the gradient is zero for "
+            "the other actions' columns of W.",
+            lambda **a: _step(**a, all_actions=True),
+        ),
+        Mistake(
+            "a sum instead of the mean",
+            "The loss is the mean over the batch, (1/B) sum_k (Q(x_k, u_k) - y_k)^2: divide the gradient "
+            "by the batch size.",
+            lambda **a: _step(**a, mean=False) if len(a["rewards"]) > 1 else None,
+        ),
+        Mistake(
+            "a bootstrap at terminal transitions",
+            "For a transition that terminated the episode the target is the reward alone: no "
+            "gamma max_a Q(x', a) term.",
+            lambda **a: _step(**a, bootstrap_terminal=True) if np.any(a["terminated"]) else None,
+        ),
+        Mistake(
+            "a step up the gradient",
+            "Gradient DESCENT: W <- W - lr * gradient of the loss.",
+            lambda **a: _step(**a, sign=-1.0),
+        ),
     ),
 )
 
@@ -151,8 +195,17 @@ TD_STEP = Question(
 # ----------------------------------------------------------------------
 
 
-def _double(rewards, next_q_online, next_q_target, terminated, gamma, *, chooser: str = "online",
-            evaluator: str = "target", bootstrap_terminal: bool = False) -> dict[str, Any]:
+def _double(
+    rewards,
+    next_q_online,
+    next_q_target,
+    terminated,
+    gamma,
+    *,
+    chooser: str = "online",
+    evaluator: str = "target",
+    bootstrap_terminal: bool = False,
+) -> dict[str, Any]:
     r, qo, qt = (np.asarray(x, dtype=float) for x in (rewards, next_q_online, next_q_target))
     terminated = np.asarray(terminated, dtype=bool) & (not bootstrap_terminal)
     choose = qo if chooser == "online" else qt
@@ -171,29 +224,44 @@ DOUBLE_TARGETS = Question(
     expected=lambda **a: _double(**a),
     compare=_close("y"),
     cases=(
-        Case("two transitions, 3 actions, one terminated",
-             {"rewards": [1.0, -1.0], "next_q_online": [[1.0, 3.0, 2.0], [0.0, 1.0, 5.0]],
-              "next_q_target": [[2.0, 1.0, 4.0], [3.0, 0.5, 1.0]], "terminated": [False, True], "gamma": 0.5}),
+        Case(
+            "two transitions, 3 actions, one terminated",
+            {
+                "rewards": [1.0, -1.0],
+                "next_q_online": [[1.0, 3.0, 2.0], [0.0, 1.0, 5.0]],
+                "next_q_target": [[2.0, 1.0, 4.0], [3.0, 0.5, 1.0]],
+                "terminated": [False, True],
+                "gamma": 0.5,
+            },
+        ),
         Case("a batch of 16, 3 actions, gamma 0.99", {**_args(16, 2, 3, 3, *_DOUBLE_NAMES), "gamma": 0.99}),
         Case("a batch of 32, 5 actions, gamma 0.9", {**_args(32, 2, 5, 4, *_DOUBLE_NAMES), "gamma": 0.9}),
     ),
     reference=("rlcourse.dqn.td_targets",),
     mistakes=(
-        Mistake("the DQN target",
-                "That is DQN's target, the maximum of the target network's values. Double DQN lets the online "
-                "network CHOOSE the action, a* = argmax_a Q_online(x', a), and the target network EVALUATE it, "
-                "Q_target(x', a*).",
-                lambda **a: _double(**a, chooser="target")),
-        Mistake("the online network's maximum",
-                "The chosen action's value comes from the target network, Q_target(x', a*); using the online "
-                "network's own maximum brings back the overestimation Double DQN removes.",
-                lambda **a: _double(**a, evaluator="online")),
-        Mistake("the roles swapped",
-                "The online network chooses (argmax), the target network evaluates: not the other way round.",
-                lambda **a: _double(**a, chooser="target", evaluator="online")),
-        Mistake("a bootstrap at terminal transitions",
-                "A transition that terminated the episode has target y = r: no future term.",
-                lambda **a: _double(**a, bootstrap_terminal=True) if np.any(a["terminated"]) else None),
+        Mistake(
+            "the DQN target",
+            "That is DQN's target, the maximum of the target network's values. Double DQN lets the online "
+            "network CHOOSE the action, a* = argmax_a Q_online(x', a), and the target network EVALUATE it, "
+            "Q_target(x', a*).",
+            lambda **a: _double(**a, chooser="target"),
+        ),
+        Mistake(
+            "the online network's maximum",
+            "The chosen action's value comes from the target network, Q_target(x', a*); using the online "
+            "network's own maximum brings back the overestimation Double DQN removes.",
+            lambda **a: _double(**a, evaluator="online"),
+        ),
+        Mistake(
+            "the roles swapped",
+            "The online network chooses (argmax), the target network evaluates: not the other way round.",
+            lambda **a: _double(**a, chooser="target", evaluator="online"),
+        ),
+        Mistake(
+            "a bootstrap at terminal transitions",
+            "A transition that terminated the episode has target y = r: no future term.",
+            lambda **a: _double(**a, bootstrap_terminal=True) if np.any(a["terminated"]) else None,
+        ),
     ),
 )
 
@@ -208,13 +276,19 @@ def _expected_random(steps: int = 10_000) -> float:
 
 
 RANDOM_ACTIONS = number_question(
-    "ch10.random_actions", "How many random actions in the first 10 000 steps?", "answer_10_3", _expected_random(),
+    "ch10.random_actions",
+    "How many random actions in the first 10 000 steps?",
+    "answer_10_3",
+    _expected_random(),
     atol=1.0,
     mistakes=[
         (10_000.0, "Epsilon starts at 1 but falls linearly: add up epsilon_t = 1 - 0.95 t / 10000 over the steps."),
         (500.0, "Epsilon reaches its floor 0.05 only at step 10 000; before that it is larger."),
-        (_expected_random() * 2 / 3, "The question counts random choices, including those that happen to pick "
-                                     "the greedy action (one in three of them)."),
+        (
+            _expected_random() * 2 / 3,
+            "The question counts random choices, including those that happen to pick "
+            "the greedy action (one in three of them).",
+        ),
     ],
 )
 

@@ -33,8 +33,11 @@ __all__ = ["QUESTIONS"]
 def _random(part: str, seed: int, n: int = 20, S: int = 6, A: int = 3) -> np.ndarray:
     """Random ``"potentials"`` (length ``n + 1``), or a deterministic model's ``"next_state"``/``"reward"``."""
     rng = np.random.default_rng(seed)
-    parts = {"potentials": rng.normal(0.0, 10.0, size=n + 1), "next_state": rng.integers(S, size=(S, A)),
-             "reward": rng.normal(size=(S, A))}
+    parts = {
+        "potentials": rng.normal(0.0, 10.0, size=n + 1),
+        "next_state": rng.integers(S, size=(S, A)),
+        "reward": rng.normal(size=(S, A)),
+    }
     if part not in parts:
         raise ValueError(f"part must be one of {sorted(parts)}; got {part!r}")
     return parts[part]
@@ -75,23 +78,33 @@ POTENTIAL_SHAPING = Question(
     compare=_close("F"),
     cases=(
         Case("four states, gamma 0.9", {"potentials": [0.0, 1.0, 3.0, 2.0], "gamma": 0.9}),
-        Case("a shaking leg: the potential goes up and down, gamma 0.99",
-             {"potentials": [70.0, 71.0, 70.0, 71.0, 70.0, 71.0], "gamma": 0.99}),
-        Case("21 random potentials, gamma 0.5",
-             {"potentials": make("chapter11_random", part="potentials", seed=1), "gamma": 0.5}),
+        Case(
+            "a shaking leg: the potential goes up and down, gamma 0.99",
+            {"potentials": [70.0, 71.0, 70.0, 71.0, 70.0, 71.0], "gamma": 0.99},
+        ),
+        Case(
+            "21 random potentials, gamma 0.5",
+            {"potentials": make("chapter11_random", part="potentials", seed=1), "gamma": 0.5},
+        ),
     ),
     mistakes=(
-        Mistake("no discount",
-                "Ng, Harada and Russell's shaping reward is F = gamma * Phi(s') - Phi(s): the next state's "
-                "potential is discounted like any later reward (with gamma = 1 the two agree).",
-                lambda potentials, gamma: _shaping(potentials, gamma, form="undiscounted") if gamma < 1 else None),
-        Mistake("the sign reversed",
-                "F rewards moving to higher potential: gamma * Phi(s_{t+1}) - Phi(s_t), not its negative.",
-                lambda potentials, gamma: _shaping(potentials, gamma, form="reversed")),
-        Mistake("the discount on the wrong potential",
-                "The discount belongs to the NEXT state's potential, gamma * Phi(s_{t+1}) - Phi(s_t); then the "
-                "discounted sum telescopes to gamma^T Phi(s_T) - Phi(s_0).",
-                lambda potentials, gamma: _shaping(potentials, gamma, form="gamma_on_now") if gamma < 1 else None),
+        Mistake(
+            "no discount",
+            "Ng, Harada and Russell's shaping reward is F = gamma * Phi(s') - Phi(s): the next state's "
+            "potential is discounted like any later reward (with gamma = 1 the two agree).",
+            lambda potentials, gamma: _shaping(potentials, gamma, form="undiscounted") if gamma < 1 else None,
+        ),
+        Mistake(
+            "the sign reversed",
+            "F rewards moving to higher potential: gamma * Phi(s_{t+1}) - Phi(s_t), not its negative.",
+            lambda potentials, gamma: _shaping(potentials, gamma, form="reversed"),
+        ),
+        Mistake(
+            "the discount on the wrong potential",
+            "The discount belongs to the NEXT state's potential, gamma * Phi(s_{t+1}) - Phi(s_t); then the "
+            "discounted sum telescopes to gamma^T Phi(s_T) - Phi(s_0).",
+            lambda potentials, gamma: _shaping(potentials, gamma, form="gamma_on_now") if gamma < 1 else None,
+        ),
     ),
 )
 
@@ -101,8 +114,9 @@ POTENTIAL_SHAPING = Question(
 # ----------------------------------------------------------------------
 
 
-def _recursion(next_state, reward, gamma, n_sweeps, *, in_place: bool = False, best: str = "max",
-               extra: int = 0) -> dict[str, Any] | None:
+def _recursion(
+    next_state, reward, gamma, n_sweeps, *, in_place: bool = False, best: str = "max", extra: int = 0
+) -> dict[str, Any] | None:
     delta = np.asarray(next_state, dtype=int)
     r = np.asarray(reward, dtype=float)
     n = int(n_sweeps) + extra
@@ -132,33 +146,54 @@ Q_RECURSION = Question(
     expected=lambda next_state, reward, gamma, n_sweeps: _recursion(next_state, reward, gamma, n_sweeps),
     compare=_q_compare,
     cases=(
-        Case("two states, two actions, gamma 0.5, 3 sweeps",
-             {"next_state": [[0, 1], [1, 0]], "reward": [[0.0, 1.0], [2.0, 0.0]], "gamma": 0.5, "n_sweeps": 3}),
-        Case("6 states, 3 actions, a random deterministic model, gamma 0.9, 10 sweeps",
-             {"next_state": make("chapter11_random", part="next_state", seed=2),
-              "reward": make("chapter11_random", part="reward", seed=2), "gamma": 0.9, "n_sweeps": 10}),
-        Case("8 states, 4 actions, gamma 0.99, 50 sweeps",
-             {"next_state": make("chapter11_random", part="next_state", seed=3, S=8, A=4),
-              "reward": make("chapter11_random", part="reward", seed=3, S=8, A=4), "gamma": 0.99,
-              "n_sweeps": 50}),
+        Case(
+            "two states, two actions, gamma 0.5, 3 sweeps",
+            {"next_state": [[0, 1], [1, 0]], "reward": [[0.0, 1.0], [2.0, 0.0]], "gamma": 0.5, "n_sweeps": 3},
+        ),
+        Case(
+            "6 states, 3 actions, a random deterministic model, gamma 0.9, 10 sweeps",
+            {
+                "next_state": make("chapter11_random", part="next_state", seed=2),
+                "reward": make("chapter11_random", part="reward", seed=2),
+                "gamma": 0.9,
+                "n_sweeps": 10,
+            },
+        ),
+        Case(
+            "8 states, 4 actions, gamma 0.99, 50 sweeps",
+            {
+                "next_state": make("chapter11_random", part="next_state", seed=3, S=8, A=4),
+                "reward": make("chapter11_random", part="reward", seed=3, S=8, A=4),
+                "gamma": 0.99,
+                "n_sweeps": 50,
+            },
+        ),
     ),
     reference=("rlcourse.dp.value_iteration", "rlcourse.dp.bellman_backup"),
     forbidden=("rlcourse.dp.policy_iteration", "rlcourse.td.td_update"),
     mistakes=(
-        Mistake("in-place sweeps",
-                "Each sweep computes every new Q(s, a) from the previous sweep's table: "
-                "q = reward + gamma * q[next_state].max(axis=2). Overwriting entries one by one lets later "
-                "entries use values that already look further ahead.",
-                lambda **a: _recursion(**a, in_place=True)),
-        Mistake("one sweep too many",
-                "Start from Q = 0 and apply the recursion n_sweeps times (Q after 0 sweeps is 0).",
-                lambda **a: _recursion(**a, extra=1)),
-        Mistake("one sweep too few",
-                "Start from Q = 0 and apply the recursion n_sweeps times (Q after 0 sweeps is 0).",
-                lambda **a: _recursion(**a, extra=-1)),
-        Mistake("min instead of max",
-                "The paper maximises rewards: the best next action is the max over a' of Q(delta(s, a), a').",
-                lambda **a: _recursion(**a, best="min")),
+        Mistake(
+            "in-place sweeps",
+            "Each sweep computes every new Q(s, a) from the previous sweep's table: "
+            "q = reward + gamma * q[next_state].max(axis=2). Overwriting entries one by one lets later "
+            "entries use values that already look further ahead.",
+            lambda **a: _recursion(**a, in_place=True),
+        ),
+        Mistake(
+            "one sweep too many",
+            "Start from Q = 0 and apply the recursion n_sweeps times (Q after 0 sweeps is 0).",
+            lambda **a: _recursion(**a, extra=1),
+        ),
+        Mistake(
+            "one sweep too few",
+            "Start from Q = 0 and apply the recursion n_sweeps times (Q after 0 sweeps is 0).",
+            lambda **a: _recursion(**a, extra=-1),
+        ),
+        Mistake(
+            "min instead of max",
+            "The paper maximises rewards: the best next action is the max over a' of Q(delta(s, a), a').",
+            lambda **a: _recursion(**a, best="min"),
+        ),
     ),
 )
 
@@ -173,12 +208,17 @@ def _expected_choices(epsilon0: float = 0.01) -> float:
 
 
 RANDOM_CHOICES = number_question(
-    "ch11.random_choices", "Random choices with ten times the paper's exploration", "answer_11_3",
-    _expected_choices(), atol=0.5,
+    "ch11.random_choices",
+    "Random choices with ten times the paper's exploration",
+    "answer_11_3",
+    _expected_choices(),
+    atol=0.5,
     mistakes=[
         (_expected_choices(0.001), "That is the paper's epsilon = 0.001; the question starts from 0.01."),
-        (600 * 501 * 0.01, "Epsilon is multiplied by 0.99 after every episode: sum 501 * 0.01 * 0.99^k "
-                           "over the episodes k = 0..599."),
+        (
+            600 * 501 * 0.01,
+            "Epsilon is multiplied by 0.99 after every episode: sum 501 * 0.01 * 0.99^k over the episodes k = 0..599.",
+        ),
         (501 * 0.01, "That is the first episode only; add up all 600 episodes, each with its own epsilon."),
     ],
 )

@@ -54,6 +54,7 @@ def lq_problem() -> dict[str, Any]:
     >>> round(trajopt.lqr(p["A"], p["B"], p["Q"], p["R"], p["Qf"], p["N"]).optimal_cost(p["x0"]), 2)
     9.53
     """
+
     def f(x, u):
         return np.stack([x[..., 0] + DT * x[..., 1], x[..., 1] + DT * u], axis=-1)
 
@@ -64,9 +65,16 @@ def lq_problem() -> dict[str, Any]:
         return 10.0 * (x[..., 0] * x[..., 0]) + x[..., 1] * x[..., 1]
 
     return {
-        "f": f, "cost": cost, "final": final, "x0": np.array([1.0, 0.0]), "N": 20,
-        "A": np.array([[1.0, DT], [0.0, 1.0]]), "B": np.array([[0.0], [DT]]),
-        "Q": np.diag([1.0, 0.1]), "R": np.array([[0.1]]), "Qf": np.diag([10.0, 1.0]),
+        "f": f,
+        "cost": cost,
+        "final": final,
+        "x0": np.array([1.0, 0.0]),
+        "N": 20,
+        "A": np.array([[1.0, DT], [0.0, 1.0]]),
+        "B": np.array([[0.0], [DT]]),
+        "Q": np.diag([1.0, 0.1]),
+        "R": np.array([[0.1]]),
+        "Qf": np.diag([10.0, 1.0]),
     }
 
 
@@ -89,8 +97,11 @@ def _cost_function(problem: str) -> Callable[[np.ndarray], float]:
 
 def _controls(problem: str) -> np.ndarray:
     """The point ``u_bar`` of each problem of :func:`_cost_function`."""
-    points = {"quadratic": np.array([1.0, -2.0, 0.5]), "double_integrator": np.zeros(20),
-              "pendulum": np.linspace(-3.0, 3.0, 10)}
+    points = {
+        "quadratic": np.array([1.0, -2.0, 0.5]),
+        "double_integrator": np.zeros(20),
+        "pendulum": np.linspace(-3.0, 3.0, 10),
+    }
     if problem not in points:
         raise ValueError(f"problem must be one of {sorted(points)}; got {problem!r}")
     return points[problem]
@@ -119,8 +130,13 @@ def _lq_matrix(part: str, system: str) -> np.ndarray:
     elif system == "random":
         rng = np.random.default_rng(12)
         M = rng.standard_normal((3, 3))
-        p = {"A": np.eye(3) + 0.3 * rng.standard_normal((3, 3)), "B": rng.standard_normal((3, 2)),
-             "Q": M @ M.T / 3, "R": np.diag([0.5, 2.0]), "Qf": np.eye(3)}
+        p = {
+            "A": np.eye(3) + 0.3 * rng.standard_normal((3, 3)),
+            "B": rng.standard_normal((3, 2)),
+            "Q": M @ M.T / 3,
+            "R": np.diag([0.5, 2.0]),
+            "Qf": np.eye(3),
+        }
     else:
         raise ValueError(f"system must be 'double_integrator' or 'random'; got {system!r}")
     if part not in ("A", "B", "Q", "R", "Qf"):
@@ -128,13 +144,15 @@ def _lq_matrix(part: str, system: str) -> np.ndarray:
     return np.array(p[part], dtype=np.float64)
 
 
-FACTORIES.update({
-    "chapter_cost_function": _cost_function,
-    "chapter_controls": _controls,
-    "chapter_generator": _generator,
-    "chapter_mppi_batch": _mppi_batch,
-    "chapter_lq_matrix": _lq_matrix,
-})
+FACTORIES.update(
+    {
+        "chapter_cost_function": _cost_function,
+        "chapter_controls": _controls,
+        "chapter_generator": _generator,
+        "chapter_mppi_batch": _mppi_batch,
+        "chapter_lq_matrix": _lq_matrix,
+    }
+)
 
 
 def _close(expected: np.ndarray, got: Any, name: str) -> Verdict:
@@ -163,20 +181,24 @@ def _estimate(cost_of_u, u_bar, n_samples, sigma, rng, *, kind: str = "right") -
 
 
 def _expected_gradient(cost_of_u, u_bar, n_samples, sigma, rng) -> dict[str, Any]:
-    grad = trajopt.sampled_gradient(cost_of_u, u_bar, n_samples=int(n_samples), sigma=float(sigma),
-                                    rng=copy.deepcopy(rng))
+    grad = trajopt.sampled_gradient(
+        cost_of_u, u_bar, n_samples=int(n_samples), sigma=float(sigma), rng=copy.deepcopy(rng)
+    )
     return {"grad": grad}
 
 
 def _variant(kind: str):
-    return lambda cost_of_u, u_bar, n_samples, sigma, rng: _estimate(cost_of_u, u_bar, n_samples, sigma, rng,
-                                                                     kind=kind)
+    return lambda cost_of_u, u_bar, n_samples, sigma, rng: _estimate(cost_of_u, u_bar, n_samples, sigma, rng, kind=kind)
 
 
 def _gradient_args(problem: str, n_samples: int, sigma: float, seed: int) -> dict[str, Any]:
-    return {"cost_of_u": make("chapter_cost_function", problem=problem),
-            "u_bar": make("chapter_controls", problem=problem), "n_samples": n_samples, "sigma": sigma,
-            "rng": make("chapter_generator", seed=seed)}
+    return {
+        "cost_of_u": make("chapter_cost_function", problem=problem),
+        "u_bar": make("chapter_controls", problem=problem),
+        "n_samples": n_samples,
+        "sigma": sigma,
+        "rng": make("chapter_generator", seed=seed),
+    }
 
 
 SAMPLED_GRADIENT = Question(
@@ -188,33 +210,54 @@ SAMPLED_GRADIENT = Question(
     compare=lambda args, expected, got, options: _close(expected["grad"], got, "grad"),
     cases=(
         Case("a quadratic in 3 controls, 4 directions, sigma 0.1", _gradient_args("quadratic", 4, 0.1, 3)),
-        Case("the double integrator's shooting cost (20 controls), 10 directions, sigma 0.1",
-             _gradient_args("double_integrator", 10, 0.1, 4)),
-        Case("the pendulum's shooting cost (10 steps from hanging down), 5 directions, sigma 0.5",
-             _gradient_args("pendulum", 5, 0.5, 5)),
+        Case(
+            "the double integrator's shooting cost (20 controls), 10 directions, sigma 0.1",
+            _gradient_args("double_integrator", 10, 0.1, 4),
+        ),
+        Case(
+            "the pendulum's shooting cost (10 steps from hanging down), 5 directions, sigma 0.5",
+            _gradient_args("pendulum", 5, 0.5, 5),
+        ),
     ),
     reference=("rlcourse.trajopt.sampled_gradient",),
     forbidden=("rlcourse.trajopt.shooting_descent",),
     mistakes=(
-        Mistake("the slide's lost minus sign",
-                "The difference is J(u_bar + sigma eps) MINUS J(u_bar) (the slide's text lost the minus). With a "
-                "plus the estimate still has the right mean, but J(u_bar) no longer cancels: each term carries "
-                "2 J(u_bar) eps / sigma of pure noise.", _variant("plus")),
-        Mistake("no baseline",
-                "Subtract J(u_bar) from every perturbed cost: J(u_bar + sigma eps) - J(u_bar). Without it the mean "
-                "is the same, but the noise J(u_bar) eps / sigma is huge for small sigma.", _variant("no_baseline")),
-        Mistake("minus the gradient",
-                "Return the gradient of the cost itself, (1 / (K sigma)) sum (J(u_bar + sigma eps_k) - J(u_bar)) "
-                "eps_k; the minus sign belongs in the descent step u_bar <- u_bar - alpha grad.",
-                _variant("ascent")),
-        Mistake("sigma squared",
-                "Divide by K sigma, once: the perturbation sigma eps changes J by about sigma eps . grad, and "
-                "E[eps eps^T] = I, so one factor sigma is left to divide out.", _variant("sigma2")),
-        Mistake("unscaled perturbation",
-                "Perturb by sigma * eps, not eps (the slide samples u_bar + eps_n but divides by sigma): "
-                "evaluate J(u_bar + sigma * eps_k).", _variant("unscaled")),
-        Mistake("a sum, not a mean",
-                "Average over the K directions: divide the sum by K sigma, not by sigma.", _variant("no_mean")),
+        Mistake(
+            "the slide's lost minus sign",
+            "The difference is J(u_bar + sigma eps) MINUS J(u_bar) (the slide's text lost the minus). With a "
+            "plus the estimate still has the right mean, but J(u_bar) no longer cancels: each term carries "
+            "2 J(u_bar) eps / sigma of pure noise.",
+            _variant("plus"),
+        ),
+        Mistake(
+            "no baseline",
+            "Subtract J(u_bar) from every perturbed cost: J(u_bar + sigma eps) - J(u_bar). Without it the mean "
+            "is the same, but the noise J(u_bar) eps / sigma is huge for small sigma.",
+            _variant("no_baseline"),
+        ),
+        Mistake(
+            "minus the gradient",
+            "Return the gradient of the cost itself, (1 / (K sigma)) sum (J(u_bar + sigma eps_k) - J(u_bar)) "
+            "eps_k; the minus sign belongs in the descent step u_bar <- u_bar - alpha grad.",
+            _variant("ascent"),
+        ),
+        Mistake(
+            "sigma squared",
+            "Divide by K sigma, once: the perturbation sigma eps changes J by about sigma eps . grad, and "
+            "E[eps eps^T] = I, so one factor sigma is left to divide out.",
+            _variant("sigma2"),
+        ),
+        Mistake(
+            "unscaled perturbation",
+            "Perturb by sigma * eps, not eps (the slide samples u_bar + eps_n but divides by sigma): "
+            "evaluate J(u_bar + sigma * eps_k).",
+            _variant("unscaled"),
+        ),
+        Mistake(
+            "a sum, not a mean",
+            "Average over the K directions: divide the sum by K sigma, not by sigma.",
+            _variant("no_mean"),
+        ),
     ),
 )
 
@@ -274,37 +317,61 @@ MPPI_PLAN = Question(
     expected=_plan_variant("right"),
     compare=_plan_compare,
     cases=(
-        Case("four plans of three controls, costs (3, 1, 2, 5), temperature 1",
-             {**_SMALL, "costs": [3.0, 1.0, 2.0, 5.0], "temperature": 1.0}),
-        Case("the same plans, every cost 1000 higher (as a pendulum episode's)",
-             {**_SMALL, "costs": [1003.0, 1001.0, 1002.0, 1005.0], "temperature": 1.0}),
-        Case("100 pendulum plans of 15 steps from hanging down, temperature 10",
-             {"samples": make("chapter_mppi_batch", part="samples", seed=0, n_samples=100, horizon=15),
-              "costs": make("chapter_mppi_batch", part="costs", seed=0, n_samples=100, horizon=15),
-              "temperature": 10.0}),
+        Case(
+            "four plans of three controls, costs (3, 1, 2, 5), temperature 1",
+            {**_SMALL, "costs": [3.0, 1.0, 2.0, 5.0], "temperature": 1.0},
+        ),
+        Case(
+            "the same plans, every cost 1000 higher (as a pendulum episode's)",
+            {**_SMALL, "costs": [1003.0, 1001.0, 1002.0, 1005.0], "temperature": 1.0},
+        ),
+        Case(
+            "100 pendulum plans of 15 steps from hanging down, temperature 10",
+            {
+                "samples": make("chapter_mppi_batch", part="samples", seed=0, n_samples=100, horizon=15),
+                "costs": make("chapter_mppi_batch", part="costs", seed=0, n_samples=100, horizon=15),
+                "temperature": 10.0,
+            },
+        ),
     ),
     reference=("rlcourse.trajopt.mppi_weights", "rlcourse.trajopt.mppi"),
     mistakes=(
-        Mistake("overflowing exponentials",
-                "exp(-J / temperature) is 0 in floating point for every J above about 745 * temperature, and 0 / 0 "
-                "is NaN. Subtract the smallest cost first, exp(-(J - J.min()) / temperature): it multiplies every "
-                "weight by the same number, which the normalisation removes.", _plan_variant("no_shift")),
-        Mistake("weights favour the expensive plans",
-                "The weight of a plan must fall with its cost: w_k proportional to exp(-(J_k - min J) / temperature), "
-                "with a minus sign.", _plan_variant("plus")),
-        Mistake("temperature multiplies",
-                "Divide the costs by the temperature: a high temperature flattens the weights (towards the plain "
-                "mean), a low one concentrates them on the cheapest plan.", _plan_variant("times")),
-        Mistake("weights not normalised",
-                "Divide the weights by their sum, so that the new plan is an average of the samples.",
-                _plan_variant("unnormalised")),
-        Mistake("the cheapest plan only",
-                "Taking the cheapest sample is MPPI's limit for temperature -> 0 (random search). At a finite "
-                "temperature every plan counts, with the weight exp(-(J_k - min J) / temperature), normalised.",
-                _plan_variant("best")),
-        Mistake("the plain mean",
-                "The plain mean is MPPI's limit for temperature -> infinity, where the costs no longer matter. "
-                "Weight each plan by exp(-(J_k - min J) / temperature), normalised.", _plan_variant("mean")),
+        Mistake(
+            "overflowing exponentials",
+            "exp(-J / temperature) is 0 in floating point for every J above about 745 * temperature, and 0 / 0 "
+            "is NaN. Subtract the smallest cost first, exp(-(J - J.min()) / temperature): it multiplies every "
+            "weight by the same number, which the normalisation removes.",
+            _plan_variant("no_shift"),
+        ),
+        Mistake(
+            "weights favour the expensive plans",
+            "The weight of a plan must fall with its cost: w_k proportional to exp(-(J_k - min J) / temperature), "
+            "with a minus sign.",
+            _plan_variant("plus"),
+        ),
+        Mistake(
+            "temperature multiplies",
+            "Divide the costs by the temperature: a high temperature flattens the weights (towards the plain "
+            "mean), a low one concentrates them on the cheapest plan.",
+            _plan_variant("times"),
+        ),
+        Mistake(
+            "weights not normalised",
+            "Divide the weights by their sum, so that the new plan is an average of the samples.",
+            _plan_variant("unnormalised"),
+        ),
+        Mistake(
+            "the cheapest plan only",
+            "Taking the cheapest sample is MPPI's limit for temperature -> 0 (random search). At a finite "
+            "temperature every plan counts, with the weight exp(-(J_k - min J) / temperature), normalised.",
+            _plan_variant("best"),
+        ),
+        Mistake(
+            "the plain mean",
+            "The plain mean is MPPI's limit for temperature -> infinity, where the costs no longer matter. "
+            "Weight each plan by exp(-(J_k - min J) / temperature), normalised.",
+            _plan_variant("mean"),
+        ),
     ),
 )
 
@@ -332,8 +399,7 @@ def _expected_riccati(A, B, Q, R, Qf, N) -> dict[str, Any]:
 
 
 def _lq_args(system: str, N: int) -> dict[str, Any]:
-    return {name: make("chapter_lq_matrix", part=name, system=system) for name in ("A", "B", "Q", "R", "Qf")} | {
-        "N": N}
+    return {name: make("chapter_lq_matrix", part=name, system=system) for name in ("A", "B", "Q", "R", "Qf")} | {"N": N}
 
 
 RICCATI = Question(
@@ -344,28 +410,41 @@ RICCATI = Question(
     expected=_expected_riccati,
     compare=lambda args, expected, got, options: _close(expected["P0"], got, "P0"),
     cases=(
-        Case("x' = x + u, Q = R = Qf = 1, one step (P0 = 1.5 by hand)",
-             {"A": [[1.0]], "B": [[1.0]], "Q": [[1.0]], "R": [[1.0]], "Qf": [[1.0]], "N": 1}),
+        Case(
+            "x' = x + u, Q = R = Qf = 1, one step (P0 = 1.5 by hand)",
+            {"A": [[1.0]], "B": [[1.0]], "Q": [[1.0]], "R": [[1.0]], "Qf": [[1.0]], "N": 1},
+        ),
         Case("the double integrator of the chapter, 20 steps", _lq_args("double_integrator", 20)),
         Case("a random system with 3 states and 2 controls, 5 steps", _lq_args("random", 5)),
     ),
     reference=("rlcourse.trajopt.lqr",),
     mistakes=(
-        Mistake("one step too few",
-                "P_N = Qf is the cost-to-go with no step left; each backward step adds one: N steps from P_N to "
-                "P_0, not N - 1.",
-                lambda A, B, Q, R, Qf, N: _riccati(A, B, Q, R, Qf, N, steps=int(N) - 1)),
-        Mistake("one step too many",
-                "P_N = Qf is the cost-to-go with no step left; each backward step adds one: N steps from P_N to "
-                "P_0, not N + 1.",
-                lambda A, B, Q, R, Qf, N: _riccati(A, B, Q, R, Qf, N, steps=int(N) + 1)),
-        Mistake("final cost forgotten",
-                "Start the recursion from the final cost, P_N = Qf, not from zero.",
-                lambda A, B, Q, R, Qf, N: _riccati(A, B, Q, R, Qf, N, final="zero")),
-        Mistake("Q for the final cost",
-                "The recursion starts from the final cost's own matrix, P_N = Qf (here different from Q).",
-                lambda A, B, Q, R, Qf, N: _riccati(A, B, Q, R, Qf, N, final="Q")
-                if not np.allclose(np.asarray(Q, dtype=float), np.asarray(Qf, dtype=float)) else None),
+        Mistake(
+            "one step too few",
+            "P_N = Qf is the cost-to-go with no step left; each backward step adds one: N steps from P_N to "
+            "P_0, not N - 1.",
+            lambda A, B, Q, R, Qf, N: _riccati(A, B, Q, R, Qf, N, steps=int(N) - 1),
+        ),
+        Mistake(
+            "one step too many",
+            "P_N = Qf is the cost-to-go with no step left; each backward step adds one: N steps from P_N to "
+            "P_0, not N + 1.",
+            lambda A, B, Q, R, Qf, N: _riccati(A, B, Q, R, Qf, N, steps=int(N) + 1),
+        ),
+        Mistake(
+            "final cost forgotten",
+            "Start the recursion from the final cost, P_N = Qf, not from zero.",
+            lambda A, B, Q, R, Qf, N: _riccati(A, B, Q, R, Qf, N, final="zero"),
+        ),
+        Mistake(
+            "Q for the final cost",
+            "The recursion starts from the final cost's own matrix, P_N = Qf (here different from Q).",
+            lambda A, B, Q, R, Qf, N: (
+                _riccati(A, B, Q, R, Qf, N, final="Q")
+                if not np.allclose(np.asarray(Q, dtype=float), np.asarray(Qf, dtype=float))
+                else None
+            ),
+        ),
     ),
 )
 
@@ -396,12 +475,22 @@ def _step_bound() -> float:
 _BOUND = _step_bound()
 
 STEP_BOUND = number_question(
-    "ch12.step_bound", "The largest step size of descent on the LQ problem", "answer_12_4", _BOUND, atol=2e-3,
+    "ch12.step_bound",
+    "The largest step size of descent on the LQ problem",
+    "answer_12_4",
+    _BOUND,
+    atol=2e-3,
     mistakes=[
-        (_BOUND / 2, "1 / lambda_max is the step that converges fastest along the steepest direction; the "
-                     "iteration still converges up to twice that, 2 / lambda_max."),
-        (2 * _BOUND, "Writing J = u^T M u + ..., the Hessian is 2 M, not M: use the eigenvalues of the "
-                     "Hessian, the matrix of second derivatives."),
+        (
+            _BOUND / 2,
+            "1 / lambda_max is the step that converges fastest along the steepest direction; the "
+            "iteration still converges up to twice that, 2 / lambda_max.",
+        ),
+        (
+            2 * _BOUND,
+            "Writing J = u^T M u + ..., the Hessian is 2 M, not M: use the eigenvalues of the "
+            "Hessian, the matrix of second derivatives.",
+        ),
     ],
 )
 

@@ -80,26 +80,37 @@ SCORE = Question(
     compare=_score_compare,
     cases=(
         Case("four equal preferences (the uniform policy), action 1", {"prefs": [0.0, 0.0, 0.0, 0.0], "a": 1}),
-        Case("preferences (log 3, 0): probabilities (0.75, 0.25), action 1",
-             {"prefs": [1.0986122886681098, 0.0], "a": 1}),
+        Case(
+            "preferences (log 3, 0): probabilities (0.75, 0.25), action 1", {"prefs": [1.0986122886681098, 0.0], "a": 1}
+        ),
         Case("preferences (800, 0, 1): a nearly deterministic policy, action 2", {"prefs": [800.0, 0.0, 1.0], "a": 2}),
     ),
     reference=("rlcourse.policy_gradient.softmax_policy",),
     mistakes=(
-        Mistake("overflowing exponentials",
-                "exp(800) is inf in floating point, and inf / inf is NaN. Subtract the largest preference before "
-                "the exponential, exp(prefs - prefs.max()): the probabilities do not change.",
-                _score_variant("overflow")),
-        Mistake("the one-hot vector only",
-                "log pi(a) = theta(a) - log sum_b exp(theta(b)): the second term depends on every preference, and "
-                "its derivative is -pi(b). The score is [a = b] - pi(b), one entry per action b.",
-                _score_variant("onehot")),
-        Mistake("sign reversed",
-                "The score is the gradient of log pi(a): [a = b] - pi(b), positive for the action taken (raising "
-                "its preference makes it more likely).", _score_variant("sign")),
-        Mistake("the gradient of pi, not of log pi",
-                "That is the gradient of pi(a) itself, pi(a) ([a = b] - pi(b)). REINFORCE needs the gradient of "
-                "log pi(a), which is that divided by pi(a): [a = b] - pi(b).", _score_variant("of_pi")),
+        Mistake(
+            "overflowing exponentials",
+            "exp(800) is inf in floating point, and inf / inf is NaN. Subtract the largest preference before "
+            "the exponential, exp(prefs - prefs.max()): the probabilities do not change.",
+            _score_variant("overflow"),
+        ),
+        Mistake(
+            "the one-hot vector only",
+            "log pi(a) = theta(a) - log sum_b exp(theta(b)): the second term depends on every preference, and "
+            "its derivative is -pi(b). The score is [a = b] - pi(b), one entry per action b.",
+            _score_variant("onehot"),
+        ),
+        Mistake(
+            "sign reversed",
+            "The score is the gradient of log pi(a): [a = b] - pi(b), positive for the action taken (raising "
+            "its preference makes it more likely).",
+            _score_variant("sign"),
+        ),
+        Mistake(
+            "the gradient of pi, not of log pi",
+            "That is the gradient of pi(a) itself, pi(a) ([a = b] - pi(b)). REINFORCE needs the gradient of "
+            "log pi(a), which is that divided by pi(a): [a = b] - pi(b).",
+            _score_variant("of_pi"),
+        ),
     ),
 )
 
@@ -178,7 +189,8 @@ def _episode(part: str, seed: int, theta_seed: int, scale: float = 0.5) -> list:
 
     rng, env_seed = start_run(seed)
     states, actions, rewards, _, terminated, _ = _run_episode(
-        GridWorld(), _preferences(theta_seed, scale).tolist(), rng, env_seed)
+        GridWorld(), _preferences(theta_seed, scale).tolist(), rng, env_seed
+    )
     assert terminated
     parts = {"states": states, "actions": actions, "rewards": rewards}
     if part not in parts:
@@ -194,17 +206,25 @@ def _policy_values(theta_seed: int, gamma: float, scale: float = 0.5) -> np.ndar
     return policy_evaluation_exact(GridWorld().to_mdp(gamma=gamma), softmax_policy(_preferences(theta_seed, scale)))
 
 
-FACTORIES.update({
-    "chapter_preferences": _preferences,
-    "chapter_episode": _episode,
-    "chapter_policy_values": _policy_values,
-})
+FACTORIES.update(
+    {
+        "chapter_preferences": _preferences,
+        "chapter_episode": _episode,
+        "chapter_policy_values": _policy_values,
+    }
+)
 
 
 def _episode_args(seed: int, theta_seed: int, gamma: float, baseline: Any, scale: float = 0.5) -> dict[str, Any]:
-    return {**{part: make("chapter_episode", part=part, seed=seed, theta_seed=theta_seed, scale=scale)
-               for part in ("states", "actions", "rewards")},
-            "theta": make("chapter_preferences", seed=theta_seed, scale=scale), "gamma": gamma, "baseline": baseline}
+    return {
+        **{
+            part: make("chapter_episode", part=part, seed=seed, theta_seed=theta_seed, scale=scale)
+            for part in ("states", "actions", "rewards")
+        },
+        "theta": make("chapter_preferences", seed=theta_seed, scale=scale),
+        "gamma": gamma,
+        "baseline": baseline,
+    }
 
 
 REINFORCE_ESTIMATE = Question(
@@ -215,36 +235,60 @@ REINFORCE_ESTIMATE = Question(
     expected=_expected_estimate,
     compare=lambda args, expected, got, options: _close(expected["grad"], got, "grad"),
     cases=(
-        Case("4x3 world, gamma 0.9, random preferences, no baseline (zeros)",
-             _episode_args(seed=3, theta_seed=1, gamma=0.9, baseline=[0.0] * 11)),
-        Case("4x3 world, gamma 0.9, random preferences, the exact v_pi as baseline",
-             _episode_args(seed=4, theta_seed=2, gamma=0.9,
-                           baseline=make("chapter_policy_values", theta_seed=2, gamma=0.9))),
-        Case("4x3 world, gamma 1, the uniform policy (theta = 0), the exact v_pi as baseline",
-             _episode_args(seed=5, theta_seed=0, gamma=1.0, scale=0.0,
-                           baseline=make("chapter_policy_values", theta_seed=0, gamma=1.0, scale=0.0))),
+        Case(
+            "4x3 world, gamma 0.9, random preferences, no baseline (zeros)",
+            _episode_args(seed=3, theta_seed=1, gamma=0.9, baseline=[0.0] * 11),
+        ),
+        Case(
+            "4x3 world, gamma 0.9, random preferences, the exact v_pi as baseline",
+            _episode_args(
+                seed=4, theta_seed=2, gamma=0.9, baseline=make("chapter_policy_values", theta_seed=2, gamma=0.9)
+            ),
+        ),
+        Case(
+            "4x3 world, gamma 1, the uniform policy (theta = 0), the exact v_pi as baseline",
+            _episode_args(
+                seed=5,
+                theta_seed=0,
+                gamma=1.0,
+                scale=0.0,
+                baseline=make("chapter_policy_values", theta_seed=0, gamma=1.0, scale=0.0),
+            ),
+        ),
     ),
     reference=("rlcourse.policy_gradient.episode_gradients", "rlcourse.grading.ch13.reinforce_gradient"),
     forbidden=("rlcourse.policy_gradient.reinforce",),
     mistakes=(
-        Mistake("no gamma^t",
-                "The policy gradient theorem weights step t by gamma^t (a state visited later counts less in J = "
-                "v(s_0)): add gamma^t (G_t - b(s_t)) times the score. Many implementations drop it; they then "
-                "follow another direction than the gradient of the discounted objective.",
-                _estimate_variant("no_discount_factor", needs_discount=True)),
-        Mistake("the whole return at every step",
-                "An action cannot change the rewards that came before it: use the return from step t on, "
-                "G_t = r_{t+1} + gamma G_{t+1}, not the return G_0 of the whole episode (that is unbiased too, but "
-                "much noisier, and not this estimate).", _estimate_variant("total_return")),
-        Mistake("returns not discounted",
-                "G_t is the discounted return from step t, G_t = r_{t+1} + gamma * G_{t+1}, computed backwards "
-                "from the end of the episode.", _estimate_variant("undiscounted_returns", needs_discount=True)),
-        Mistake("baseline not subtracted",
-                "Subtract the baseline of the state, G_t - b(s_t): it leaves the mean unchanged and reduces the "
-                "variance.", _estimate_variant("no_baseline", needs_baseline=True)),
-        Mistake("score sign reversed",
-                "The score of the softmax is [a_t = b] - pi(b | s_t): positive for the action taken.",
-                _estimate_variant("score_sign")),
+        Mistake(
+            "no gamma^t",
+            "The policy gradient theorem weights step t by gamma^t (a state visited later counts less in J = "
+            "v(s_0)): add gamma^t (G_t - b(s_t)) times the score. Many implementations drop it; they then "
+            "follow another direction than the gradient of the discounted objective.",
+            _estimate_variant("no_discount_factor", needs_discount=True),
+        ),
+        Mistake(
+            "the whole return at every step",
+            "An action cannot change the rewards that came before it: use the return from step t on, "
+            "G_t = r_{t+1} + gamma G_{t+1}, not the return G_0 of the whole episode (that is unbiased too, but "
+            "much noisier, and not this estimate).",
+            _estimate_variant("total_return"),
+        ),
+        Mistake(
+            "returns not discounted",
+            "G_t is the discounted return from step t, G_t = r_{t+1} + gamma * G_{t+1}, computed backwards "
+            "from the end of the episode.",
+            _estimate_variant("undiscounted_returns", needs_discount=True),
+        ),
+        Mistake(
+            "baseline not subtracted",
+            "Subtract the baseline of the state, G_t - b(s_t): it leaves the mean unchanged and reduces the variance.",
+            _estimate_variant("no_baseline", needs_baseline=True),
+        ),
+        Mistake(
+            "score sign reversed",
+            "The score of the softmax is [a_t = b] - pi(b | s_t): positive for the action taken.",
+            _estimate_variant("score_sign"),
+        ),
     ),
 )
 
@@ -254,15 +298,18 @@ REINFORCE_ESTIMATE = Question(
 # ----------------------------------------------------------------------
 
 CLIFF_PATH = choice_question(
-    "ch13.cliff_path", "Why actor-critic takes the safe path on CliffWalking", "answer_13_3", "b",
+    "ch13.cliff_path",
+    "Why actor-critic takes the safe path on CliffWalking",
+    "answer_13_3",
+    "b",
     hints={
         "a": "With gamma = 1 every step counts -1, so the 13-step path along the edge is strictly better than the "
-             "17-step safe path for a policy that never slips: the discount does not make them equal.",
+        "17-step safe path for a policy that never slips: the discount does not make them equal.",
         "c": "The critic's bias slows learning and can distort it, but an unbiased policy gradient would face "
-             "the same choice: the reason lies in what an on-policy learner optimises, the return of the "
-             "stochastic policy it follows.",
+        "the same choice: the reason lies in what an on-policy learner optimises, the return of the "
+        "stochastic policy it follows.",
         "d": "Actor-critic is on-policy, like SARSA: it improves the policy it follows. Q-learning, off-policy, "
-             "is the one whose greedy policy walks along the edge.",
+        "is the one whose greedy policy walks along the edge.",
     },
 )
 

@@ -111,21 +111,29 @@ RETURNS = Question(
     reference=("rlcourse.mc.discounted_returns",),
     forbidden=("rlcourse.mc.visit_returns", "rlcourse.mc.mc_prediction", "rlcourse.mc._visits"),
     mistakes=(
-        Mistake("discounted from the start of the episode",
-                "G_t discounts from step t on: G_t = r_t + gamma r_{t+1} + gamma^2 r_{t+2} + ..., the reward of "
-                "step k weighted gamma^(k - t), not gamma^k.",
-                lambda rewards, gamma: _g(_returns_variant(rewards, gamma, absolute=True)) if gamma < 1 else None),
-        Mistake("the reward of step t left out",
-                "The return after step t includes the reward of step t itself: G_t = r_t + gamma G_{t+1}, "
-                "and the last one is G_{T-1} = r_{T-1}.",
-                lambda rewards, gamma: _g(_returns_variant(rewards, gamma, skip_now=True))),
-        Mistake("running sum from the start",
-                "The return is what comes AFTER a step, to the end of the episode: sum backwards, "
-                "G_t = r_t + gamma G_{t+1}, not forwards from the first step.",
-                lambda rewards, gamma: _g(np.cumsum(np.asarray(rewards, dtype=float)))),
-        Mistake("discount ignored",
-                "Each later reward counts gamma times less: G_t = r_t + gamma G_{t+1}.",
-                lambda rewards, gamma: _g(mc.discounted_returns(list(map(float, rewards)), 1.0)) if gamma < 1 else None),
+        Mistake(
+            "discounted from the start of the episode",
+            "G_t discounts from step t on: G_t = r_t + gamma r_{t+1} + gamma^2 r_{t+2} + ..., the reward of "
+            "step k weighted gamma^(k - t), not gamma^k.",
+            lambda rewards, gamma: _g(_returns_variant(rewards, gamma, absolute=True)) if gamma < 1 else None,
+        ),
+        Mistake(
+            "the reward of step t left out",
+            "The return after step t includes the reward of step t itself: G_t = r_t + gamma G_{t+1}, "
+            "and the last one is G_{T-1} = r_{T-1}.",
+            lambda rewards, gamma: _g(_returns_variant(rewards, gamma, skip_now=True)),
+        ),
+        Mistake(
+            "running sum from the start",
+            "The return is what comes AFTER a step, to the end of the episode: sum backwards, "
+            "G_t = r_t + gamma G_{t+1}, not forwards from the first step.",
+            lambda rewards, gamma: _g(np.cumsum(np.asarray(rewards, dtype=float))),
+        ),
+        Mistake(
+            "discount ignored",
+            "Each later reward counts gamma times less: G_t = r_t + gamma G_{t+1}.",
+            lambda rewards, gamma: _g(mc.discounted_returns(list(map(float, rewards)), 1.0)) if gamma < 1 else None,
+        ),
     ),
 )
 
@@ -181,29 +189,41 @@ FIRST_VISIT = Question(
     expected=lambda episodes, n_states, gamma: _v(_estimates(episodes, n_states, gamma)),
     compare=_first_visit_compare,
     cases=(
-        Case("the lecture's three trials, gamma 1",
-             {"episodes": make("chapter_mc_episodes", kind="slide"), "n_states": 11, "gamma": 1.0}),
-        Case("20 episodes of random actions in the 4x3 world, gamma 0.9",
-             {"episodes": make("chapter_mc_episodes", kind="random", n=20, seed=2), "n_states": 11, "gamma": 0.9}),
+        Case(
+            "the lecture's three trials, gamma 1",
+            {"episodes": make("chapter_mc_episodes", kind="slide"), "n_states": 11, "gamma": 1.0},
+        ),
+        Case(
+            "20 episodes of random actions in the 4x3 world, gamma 0.9",
+            {"episodes": make("chapter_mc_episodes", kind="random", n=20, seed=2), "n_states": 11, "gamma": 0.9},
+        ),
     ),
     reference=("rlcourse.mc.mc_prediction", "rlcourse.mc.visit_returns", "rlcourse.mc.mc_prediction_incremental"),
     forbidden=("rlcourse.mc._visits", "rlcourse.mc.mc_policy_evaluation"),
     mistakes=(
-        Mistake("every visit counted",
-                "First-visit Monte Carlo takes, in each episode, only the return after the FIRST visit of a state; "
-                "a state visited again later in the same episode adds nothing more.",
-                lambda episodes, n_states, gamma: _v(_estimates(episodes, n_states, gamma, first_visit=False))),
-        Mistake("the episode's whole return for every state",
-                "Each state gets the return that FOLLOWS its first visit, G_t from that step on, not the return "
-                "G_0 of the whole episode: the rewards collected before the visit are not its doing.",
-                lambda episodes, n_states, gamma: _v(_from_start(episodes, n_states, gamma))),
-        Mistake("divided by the number of episodes",
-                "The estimate is the mean over the episodes that VISITED the state: divide by the number of "
-                "returns collected for it, not by the number of episodes.",
-                lambda episodes, n_states, gamma: _v(_per_episode(episodes, n_states, gamma))),
-        Mistake("discount ignored",
-                "The returns are discounted: G_t = r_t + gamma G_{t+1}.",
-                lambda episodes, n_states, gamma: _v(_estimates(episodes, n_states, 1.0)) if gamma < 1 else None),
+        Mistake(
+            "every visit counted",
+            "First-visit Monte Carlo takes, in each episode, only the return after the FIRST visit of a state; "
+            "a state visited again later in the same episode adds nothing more.",
+            lambda episodes, n_states, gamma: _v(_estimates(episodes, n_states, gamma, first_visit=False)),
+        ),
+        Mistake(
+            "the episode's whole return for every state",
+            "Each state gets the return that FOLLOWS its first visit, G_t from that step on, not the return "
+            "G_0 of the whole episode: the rewards collected before the visit are not its doing.",
+            lambda episodes, n_states, gamma: _v(_from_start(episodes, n_states, gamma)),
+        ),
+        Mistake(
+            "divided by the number of episodes",
+            "The estimate is the mean over the episodes that VISITED the state: divide by the number of "
+            "returns collected for it, not by the number of episodes.",
+            lambda episodes, n_states, gamma: _v(_per_episode(episodes, n_states, gamma)),
+        ),
+        Mistake(
+            "discount ignored",
+            "The returns are discounted: G_t = r_t + gamma G_{t+1}.",
+            lambda episodes, n_states, gamma: _v(_estimates(episodes, n_states, 1.0)) if gamma < 1 else None,
+        ),
     ),
 )
 
@@ -215,13 +235,22 @@ FIRST_VISIT = Question(
 SIGMA, ALPHA = 0.234, 0.1
 
 SPREAD = number_question(
-    "ch2.spread", "The wobble of a constant step size", "answer_2_3", SIGMA * math.sqrt(ALPHA / (2 - ALPHA)),
+    "ch2.spread",
+    "The wobble of a constant step size",
+    "answer_2_3",
+    SIGMA * math.sqrt(ALPHA / (2 - ALPHA)),
     atol=1e-3,
     mistakes=[
-        (SIGMA * ALPHA, "The stationary variance v solves v = (1 - alpha)^2 v + alpha^2 sigma^2; its square root "
-                        "is not sigma * alpha."),
-        (SIGMA * math.sqrt(ALPHA), "Close: solve v = (1 - alpha)^2 v + alpha^2 sigma^2 for v exactly, "
-                                   "(1 - (1 - alpha)^2) = alpha (2 - alpha)."),
+        (
+            SIGMA * ALPHA,
+            "The stationary variance v solves v = (1 - alpha)^2 v + alpha^2 sigma^2; its square root "
+            "is not sigma * alpha.",
+        ),
+        (
+            SIGMA * math.sqrt(ALPHA),
+            "Close: solve v = (1 - alpha)^2 v + alpha^2 sigma^2 for v exactly, "
+            "(1 - (1 - alpha)^2) = alpha (2 - alpha).",
+        ),
         (SIGMA**2 * ALPHA / (2 - ALPHA), "That is the variance; the question asks for the standard deviation."),
     ],
 )

@@ -71,8 +71,17 @@ FACTORIES.update({"chapter_td_episode": _episode_part, "chapter_tseng_values": _
 # ----------------------------------------------------------------------
 
 
-def _errors(v, states, rewards, gamma, terminated, *, bootstrap_end: bool | None = None, sign: float = 1.0,
-            discount: float | None = None) -> np.ndarray:
+def _errors(
+    v,
+    states,
+    rewards,
+    gamma,
+    terminated,
+    *,
+    bootstrap_end: bool | None = None,
+    sign: float = 1.0,
+    discount: float | None = None,
+) -> np.ndarray:
     v = np.asarray(v, dtype=float)
     states = [int(s) for s in states]
     g = gamma if discount is None else discount
@@ -103,40 +112,68 @@ TD_ERRORS = Question(
     expected=lambda v, states, rewards, gamma, terminated: _d(_errors(v, states, rewards, gamma, terminated)),
     compare=_delta_compare,
     cases=(
-        Case("the slide's third trial, the slide's utilities, gamma 1",
-             {"v": make("chapter_tseng_values"), "states": TRIAL_3, "rewards": [-0.04] * 4 + [-1.0],
-              "gamma": 1.0, "terminated": True}),
-        Case("an episode of random actions, random values, gamma 0.9",
-             {"v": make("random_values", S=11, seed=7), "states": make("chapter_td_episode", part="states", seed=3),
-              "rewards": make("chapter_td_episode", part="rewards", seed=3), "gamma": 0.9,
-              "terminated": make("chapter_td_episode", part="terminated", seed=3)}),
-        Case("an episode cut by a time limit of 6 steps, random values, gamma 0.9",
-             {"v": make("random_values", S=11, seed=8),
-              "states": make("chapter_td_episode", part="states", seed=4, time_limit=6),
-              "rewards": make("chapter_td_episode", part="rewards", seed=4, time_limit=6), "gamma": 0.9,
-              "terminated": make("chapter_td_episode", part="terminated", seed=4, time_limit=6)}),
+        Case(
+            "the slide's third trial, the slide's utilities, gamma 1",
+            {
+                "v": make("chapter_tseng_values"),
+                "states": TRIAL_3,
+                "rewards": [-0.04] * 4 + [-1.0],
+                "gamma": 1.0,
+                "terminated": True,
+            },
+        ),
+        Case(
+            "an episode of random actions, random values, gamma 0.9",
+            {
+                "v": make("random_values", S=11, seed=7),
+                "states": make("chapter_td_episode", part="states", seed=3),
+                "rewards": make("chapter_td_episode", part="rewards", seed=3),
+                "gamma": 0.9,
+                "terminated": make("chapter_td_episode", part="terminated", seed=3),
+            },
+        ),
+        Case(
+            "an episode cut by a time limit of 6 steps, random values, gamma 0.9",
+            {
+                "v": make("random_values", S=11, seed=8),
+                "states": make("chapter_td_episode", part="states", seed=4, time_limit=6),
+                "rewards": make("chapter_td_episode", part="rewards", seed=4, time_limit=6),
+                "gamma": 0.9,
+                "terminated": make("chapter_td_episode", part="terminated", seed=4, time_limit=6),
+            },
+        ),
     ),
     reference=("rlcourse.td.td_error", "rlcourse.td.td_update"),
     mistakes=(
-        Mistake("terminal state bootstrapped",
-                "When the last step TERMINATED the episode there is no future: its target is the reward alone, "
-                "delta = r - v(s). Only a truncated episode bootstraps on the state it ended in.",
-                lambda v, states, rewards, gamma, terminated:
-                _d(_errors(v, states, rewards, gamma, terminated, bootstrap_end=True)) if terminated else None),
-        Mistake("time limit treated as an exit",
-                "The episode was cut by a time limit (terminated is False): the state it ended in still has a "
-                "future, so the last target is r + gamma v(s_T), as at every other step.",
-                lambda v, states, rewards, gamma, terminated:
-                None if terminated else _d(_errors(v, states, rewards, gamma, terminated, bootstrap_end=False))),
-        Mistake("sign reversed",
-                "The TD error is target minus estimate, delta = r + gamma v(s') - v(s): positive when the step "
-                "went better than the estimate expected.",
-                lambda v, states, rewards, gamma, terminated: _d(_errors(v, states, rewards, gamma, terminated,
-                                                                         sign=-1.0))),
-        Mistake("discount ignored",
-                "The next state's value is discounted: delta = r + gamma v(s') - v(s).",
-                lambda v, states, rewards, gamma, terminated: _d(_errors(v, states, rewards, gamma, terminated,
-                                                                         discount=1.0)) if gamma < 1 else None),
+        Mistake(
+            "terminal state bootstrapped",
+            "When the last step TERMINATED the episode there is no future: its target is the reward alone, "
+            "delta = r - v(s). Only a truncated episode bootstraps on the state it ended in.",
+            lambda v, states, rewards, gamma, terminated: (
+                _d(_errors(v, states, rewards, gamma, terminated, bootstrap_end=True)) if terminated else None
+            ),
+        ),
+        Mistake(
+            "time limit treated as an exit",
+            "The episode was cut by a time limit (terminated is False): the state it ended in still has a "
+            "future, so the last target is r + gamma v(s_T), as at every other step.",
+            lambda v, states, rewards, gamma, terminated: (
+                None if terminated else _d(_errors(v, states, rewards, gamma, terminated, bootstrap_end=False))
+            ),
+        ),
+        Mistake(
+            "sign reversed",
+            "The TD error is target minus estimate, delta = r + gamma v(s') - v(s): positive when the step "
+            "went better than the estimate expected.",
+            lambda v, states, rewards, gamma, terminated: _d(_errors(v, states, rewards, gamma, terminated, sign=-1.0)),
+        ),
+        Mistake(
+            "discount ignored",
+            "The next state's value is discounted: delta = r + gamma v(s') - v(s).",
+            lambda v, states, rewards, gamma, terminated: (
+                _d(_errors(v, states, rewards, gamma, terminated, discount=1.0)) if gamma < 1 else None
+            ),
+        ),
     ),
 )
 
@@ -146,8 +183,17 @@ TD_ERRORS = Question(
 # ----------------------------------------------------------------------
 
 
-def _replay(episodes, n_states, alpha, gamma, n_passes, *, bootstrap_end: bool = False, swap: bool = False,
-            own_state: bool = False) -> np.ndarray:
+def _replay(
+    episodes,
+    n_states,
+    alpha,
+    gamma,
+    n_passes,
+    *,
+    bootstrap_end: bool = False,
+    swap: bool = False,
+    own_state: bool = False,
+) -> np.ndarray:
     a, g = (gamma, alpha) if swap else (alpha, gamma)
     v = np.zeros(int(n_states))
     for _ in range(int(n_passes)):
@@ -182,34 +228,65 @@ TD_REPLAY = Question(
     expected=lambda episodes, n_states, alpha, gamma, n_passes: _v(_replay(episodes, n_states, alpha, gamma, n_passes)),
     compare=_replay_compare,
     cases=(
-        Case("the lecture's three trials once, alpha 0.1, gamma 1",
-             {"episodes": make("chapter_mc_episodes", kind="slide"), "n_states": 11, "alpha": 0.1, "gamma": 1.0,
-              "n_passes": 1}),
-        Case("the lecture's three trials, 300 passes, alpha 0.1, gamma 1",
-             {"episodes": make("chapter_mc_episodes", kind="slide"), "n_states": 11, "alpha": 0.1, "gamma": 1.0,
-              "n_passes": 300}),
-        Case("20 episodes of random actions, 3 passes, alpha 0.05, gamma 0.9",
-             {"episodes": make("chapter_mc_episodes", kind="random", n=20, seed=5), "n_states": 11, "alpha": 0.05,
-              "gamma": 0.9, "n_passes": 3}),
+        Case(
+            "the lecture's three trials once, alpha 0.1, gamma 1",
+            {
+                "episodes": make("chapter_mc_episodes", kind="slide"),
+                "n_states": 11,
+                "alpha": 0.1,
+                "gamma": 1.0,
+                "n_passes": 1,
+            },
+        ),
+        Case(
+            "the lecture's three trials, 300 passes, alpha 0.1, gamma 1",
+            {
+                "episodes": make("chapter_mc_episodes", kind="slide"),
+                "n_states": 11,
+                "alpha": 0.1,
+                "gamma": 1.0,
+                "n_passes": 300,
+            },
+        ),
+        Case(
+            "20 episodes of random actions, 3 passes, alpha 0.05, gamma 0.9",
+            {
+                "episodes": make("chapter_mc_episodes", kind="random", n=20, seed=5),
+                "n_states": 11,
+                "alpha": 0.05,
+                "gamma": 0.9,
+                "n_passes": 3,
+            },
+        ),
     ),
     reference=("rlcourse.td.td_update", "rlcourse.td.td_error", "rlcourse.td.td0_policy_evaluation"),
     mistakes=(
-        Mistake("last step bootstrapped",
-                "The last pair of an episode is the step that ended it: its target is the reward alone, "
-                "r, with no gamma * v term.",
-                lambda episodes, n_states, alpha, gamma, n_passes:
-                _v(_replay(episodes, n_states, alpha, gamma, n_passes, bootstrap_end=True))),
-        Mistake("step size and discount swapped",
-                "In the package's (and Tseng's) letters alpha is the step size and gamma the discount: "
-                "v(s) <- v(s) + alpha (r + gamma v(s') - v(s)). (The Righetti lecture uses them the other way round.)",
-                lambda episodes, n_states, alpha, gamma, n_passes:
+        Mistake(
+            "last step bootstrapped",
+            "The last pair of an episode is the step that ended it: its target is the reward alone, "
+            "r, with no gamma * v term.",
+            lambda episodes, n_states, alpha, gamma, n_passes: _v(
+                _replay(episodes, n_states, alpha, gamma, n_passes, bootstrap_end=True)
+            ),
+        ),
+        Mistake(
+            "step size and discount swapped",
+            "In the package's (and Tseng's) letters alpha is the step size and gamma the discount: "
+            "v(s) <- v(s) + alpha (r + gamma v(s') - v(s)). (The Righetti lecture uses them the other way round.)",
+            lambda episodes, n_states, alpha, gamma, n_passes: (
                 _v(_replay(episodes, n_states, alpha, gamma, n_passes, swap=True))
-                if 0 < gamma <= 1 and alpha != gamma else None),
-        Mistake("bootstrapped on the same state",
-                "The target uses the estimate of the NEXT state, v(s_{t+1}), the state of the following pair, "
-                "not v(s_t) itself.",
-                lambda episodes, n_states, alpha, gamma, n_passes:
-                _v(_replay(episodes, n_states, alpha, gamma, n_passes, own_state=True))),
+                if 0 < gamma <= 1 and alpha != gamma
+                else None
+            ),
+        ),
+        Mistake(
+            "bootstrapped on the same state",
+            "The target uses the estimate of the NEXT state, v(s_{t+1}), the state of the following pair, "
+            "not v(s_t) itself.",
+            lambda episodes, n_states, alpha, gamma, n_passes: _v(
+                _replay(episodes, n_states, alpha, gamma, n_passes, own_state=True)
+            ),
+        ),
     ),
 )
 
@@ -219,13 +296,22 @@ TD_REPLAY = Question(
 # ----------------------------------------------------------------------
 
 TELESCOPING = number_question(
-    "ch3.telescoping", "The TD errors of a trial add up", "answer_3_3",
-    float(_errors(_tseng_values(), TRIAL_3, [-0.04] * 4 + [-1.0], 1.0, True).sum()), atol=5e-3,
+    "ch3.telescoping",
+    "The TD errors of a trial add up",
+    "answer_3_3",
+    float(_errors(_tseng_values(), TRIAL_3, [-0.04] * 4 + [-1.0], 1.0, True).sum()),
+    atol=5e-3,
     mistakes=[
-        (-1.16, "That is the return G_0 of the trial; the sum of the TD errors is G_0 minus the estimate "
-                "U(1,1) = 0.29 it started from."),
-        (1.45, "Mind the sign: each TD error is target minus estimate, and the trial went worse than the "
-               "estimates expected."),
+        (
+            -1.16,
+            "That is the return G_0 of the trial; the sum of the TD errors is G_0 minus the estimate "
+            "U(1,1) = 0.29 it started from.",
+        ),
+        (
+            1.45,
+            "Mind the sign: each TD error is target minus estimate, and the trial went worse than the "
+            "estimates expected.",
+        ),
     ],
 )
 

@@ -87,37 +87,69 @@ EXPECTED_TARGET = Question(
     expected=lambda **kw: _t(_target(**kw)),
     compare=_target_compare,
     cases=(
-        Case("a unique best action, epsilon 0.1, gamma 0.9",
-             {"q": [[0.0, 0.0, 0.0, 0.0], [1.0, 2.0, 0.0, -1.0]], "r": -1.0, "s_next": 1, "terminated": False,
-              "epsilon": 0.1, "gamma": 0.9}),
-        Case("two tied best actions, epsilon 0.2, gamma 1",
-             {"q": [[3.0, 1.0, 3.0, 0.0], [0.0, 0.0, 0.0, 0.0]], "r": 0.5, "s_next": 0, "terminated": False,
-              "epsilon": 0.2, "gamma": 1.0}),
-        Case("a terminating step, epsilon 0.1, gamma 0.9",
-             {"q": [[5.0, 1.0], [2.0, 4.0]], "r": -100.0, "s_next": 1, "terminated": True, "epsilon": 0.1,
-              "gamma": 0.9}),
-        Case("a random table (48 states, 4 actions), epsilon 0.1, gamma 1",
-             {"q": make("chapter_random_table", S=48, A=4, seed=6, scale=10.0), "r": -1.0, "s_next": 17,
-              "terminated": False, "epsilon": 0.1, "gamma": 1.0}),
+        Case(
+            "a unique best action, epsilon 0.1, gamma 0.9",
+            {
+                "q": [[0.0, 0.0, 0.0, 0.0], [1.0, 2.0, 0.0, -1.0]],
+                "r": -1.0,
+                "s_next": 1,
+                "terminated": False,
+                "epsilon": 0.1,
+                "gamma": 0.9,
+            },
+        ),
+        Case(
+            "two tied best actions, epsilon 0.2, gamma 1",
+            {
+                "q": [[3.0, 1.0, 3.0, 0.0], [0.0, 0.0, 0.0, 0.0]],
+                "r": 0.5,
+                "s_next": 0,
+                "terminated": False,
+                "epsilon": 0.2,
+                "gamma": 1.0,
+            },
+        ),
+        Case(
+            "a terminating step, epsilon 0.1, gamma 0.9",
+            {"q": [[5.0, 1.0], [2.0, 4.0]], "r": -100.0, "s_next": 1, "terminated": True, "epsilon": 0.1, "gamma": 0.9},
+        ),
+        Case(
+            "a random table (48 states, 4 actions), epsilon 0.1, gamma 1",
+            {
+                "q": make("chapter_random_table", S=48, A=4, seed=6, scale=10.0),
+                "r": -1.0,
+                "s_next": 17,
+                "terminated": False,
+                "epsilon": 0.1,
+                "gamma": 1.0,
+            },
+        ),
     ),
     reference=("rlcourse.policies.epsilon_greedy_probabilities",),
     mistakes=(
-        Mistake("max instead of the expectation",
-                "That is Q-learning's target, r + gamma max_a' Q(s', a'). Expected SARSA averages Q(s', a') over "
-                "the epsilon-greedy probabilities of the next action: epsilon / |A| for each action, plus "
-                "1 - epsilon shared by the best ones.",
-                lambda **kw: _t(_target(**kw, how="max"))),
-        Mistake("plain mean",
-                "A plain mean over the actions is the target of epsilon = 1 (acting at random); with epsilon-greedy "
-                "the best actions weigh 1 - epsilon more.",
-                lambda **kw: _t(_target(**kw, how="mean"))),
-        Mistake("ties not shared",
-                "Where several actions share the best value, the greedy part 1 - epsilon is shared among them "
-                "equally.",
-                lambda **kw: _t(_target(**kw, how="first"))),
-        Mistake("terminal state bootstrapped",
-                "A terminating step has no next action: the target is the reward alone.",
-                lambda **kw: _t(_target(**kw, how="bootstrap")) if kw["terminated"] else None),
+        Mistake(
+            "max instead of the expectation",
+            "That is Q-learning's target, r + gamma max_a' Q(s', a'). Expected SARSA averages Q(s', a') over "
+            "the epsilon-greedy probabilities of the next action: epsilon / |A| for each action, plus "
+            "1 - epsilon shared by the best ones.",
+            lambda **kw: _t(_target(**kw, how="max")),
+        ),
+        Mistake(
+            "plain mean",
+            "A plain mean over the actions is the target of epsilon = 1 (acting at random); with epsilon-greedy "
+            "the best actions weigh 1 - epsilon more.",
+            lambda **kw: _t(_target(**kw, how="mean")),
+        ),
+        Mistake(
+            "ties not shared",
+            "Where several actions share the best value, the greedy part 1 - epsilon is shared among them equally.",
+            lambda **kw: _t(_target(**kw, how="first")),
+        ),
+        Mistake(
+            "terminal state bootstrapped",
+            "A terminating step has no next action: the target is the reward alone.",
+            lambda **kw: _t(_target(**kw, how="bootstrap")) if kw["terminated"] else None,
+        ),
     ),
 )
 
@@ -147,8 +179,9 @@ def _fixed_point(mdp, epsilon: float, tol: float = 1e-12, *, how: str = "epsilon
 
 def _fp_compare(args: Mapping[str, Any], expected: dict, got: Any, options: Mapping[str, Any]) -> Verdict:
     mdp = args["mdp"]
-    return action_values_close(expected["q"], got, atol=1e-6 * magnitude(expected["q"]),
-                               states=mdp.state_labels, actions=mdp.action_labels)
+    return action_values_close(
+        expected["q"], got, atol=1e-6 * magnitude(expected["q"]), states=mdp.state_labels, actions=mdp.action_labels
+    )
 
 
 EPSILON_FIXED_POINT = Question(
@@ -159,22 +192,29 @@ EPSILON_FIXED_POINT = Question(
     expected=lambda mdp, epsilon, tol: {"q": _fixed_point(mdp, epsilon)},
     compare=_fp_compare,
     cases=(
-        Case("CliffWalking, gamma 1, epsilon 0.1",
-             {"mdp": make("chapter_gym_mdp", env_id="CliffWalking-v1", gamma=1.0), "epsilon": 0.1, "tol": 1e-10}),
-        Case("4x3 world, gamma 0.9, epsilon 0.2",
-             {"mdp": make("russell_norvig_4x3", gamma=0.9), "epsilon": 0.2, "tol": 1e-10}),
+        Case(
+            "CliffWalking, gamma 1, epsilon 0.1",
+            {"mdp": make("chapter_gym_mdp", env_id="CliffWalking-v1", gamma=1.0), "epsilon": 0.1, "tol": 1e-10},
+        ),
+        Case(
+            "4x3 world, gamma 0.9, epsilon 0.2",
+            {"mdp": make("russell_norvig_4x3", gamma=0.9), "epsilon": 0.2, "tol": 1e-10},
+        ),
     ),
-    reference=("rlcourse.dp.value_iteration", "rlcourse.dp.policy_iteration",
-               "rlcourse.dp.modified_policy_iteration"),
+    reference=("rlcourse.dp.value_iteration", "rlcourse.dp.policy_iteration", "rlcourse.dp.modified_policy_iteration"),
     mistakes=(
-        Mistake("greedy backup",
-                "That is Q*, the fixed point of the greedy backup (Q-learning's limit). SARSA's uses the value of "
-                "the epsilon-greedy next action: v(s') = sum_a' pi(a'|s') Q(s', a'), with pi epsilon-greedy in Q.",
-                lambda mdp, epsilon, tol: {"q": _fixed_point(mdp, 0.0)}),
-        Mistake("random action never the greedy one",
-                "The package's epsilon-greedy draws its random action from ALL actions: each gets epsilon / |A|, "
-                "and the best ones share 1 - epsilon on top (rlcourse.policies.epsilon_greedy_probabilities).",
-                lambda mdp, epsilon, tol: {"q": _fixed_point(mdp, epsilon, how="others")}),
+        Mistake(
+            "greedy backup",
+            "That is Q*, the fixed point of the greedy backup (Q-learning's limit). SARSA's uses the value of "
+            "the epsilon-greedy next action: v(s') = sum_a' pi(a'|s') Q(s', a'), with pi epsilon-greedy in Q.",
+            lambda mdp, epsilon, tol: {"q": _fixed_point(mdp, 0.0)},
+        ),
+        Mistake(
+            "random action never the greedy one",
+            "The package's epsilon-greedy draws its random action from ALL actions: each gets epsilon / |A|, "
+            "and the best ones share 1 - epsilon on top (rlcourse.policies.epsilon_greedy_probabilities).",
+            lambda mdp, epsilon, tol: {"q": _fixed_point(mdp, epsilon, how="others")},
+        ),
     ),
 )
 
@@ -184,14 +224,17 @@ EPSILON_FIXED_POINT = Question(
 # ----------------------------------------------------------------------
 
 WALKER_CODE = choice_question(
-    "ch5.walker_code", "What the walker paper's code does", "answer_5_3", "b",
+    "ch5.walker_code",
+    "What the walker paper's code does",
+    "answer_5_3",
+    "b",
     hints={
         "a": "Q-learning's target uses max_a' Q(s', a'). The code's target is Q(s_new, n_new), the value of the "
-             "action n_new that epsilon-greedy has just chosen for s_new and that the agent then takes.",
+        "action n_new that epsilon-greedy has just chosen for s_new and that the agent then takes.",
         "c": "Expected SARSA averages Q(s', a') over the policy's probabilities; the code uses one sampled "
-             "action's value.",
+        "action's value.",
         "d": "Monte Carlo waits for the return of the episode; the code updates after every step from one "
-             "reward and one estimate (it bootstraps).",
+        "reward and one estimate (it bootstraps).",
     },
 )
 

@@ -63,8 +63,19 @@ def _close(name: str):
 # ----------------------------------------------------------------------
 
 
-def _lms_epoch(X, y, w, alpha, order, *, batch: bool = False, sign: float = 1.0, factor: float = 1.0,
-               feature: bool = True, in_order: bool = False) -> np.ndarray:
+def _lms_epoch(
+    X,
+    y,
+    w,
+    alpha,
+    order,
+    *,
+    batch: bool = False,
+    sign: float = 1.0,
+    factor: float = 1.0,
+    feature: bool = True,
+    in_order: bool = False,
+) -> np.ndarray:
     """One pass of ``w <- w + alpha (y_i - x_i . w) x_i`` (variants for the known mistakes)."""
     X, y = np.asarray(X, dtype=float), np.asarray(y, dtype=float)
     w = np.array(w, dtype=float)
@@ -95,45 +106,73 @@ LMS_EPOCH = Question(
     expected=lambda X, y, w, alpha, order: _w(_lms_epoch(X, y, w, alpha, order)),
     compare=_close("w"),
     cases=(
-        Case("three samples of y = 1 + 2x, w = 0, alpha = 0.5, order (2, 0, 1)",
-             {"X": [[1.0, 0.0], [1.0, 0.5], [1.0, 1.0]], "y": [1.0, 2.0, 3.0], "w": [0.0, 0.0], "alpha": 0.5,
-              "order": [2, 0, 1]}),
-        Case("20 random samples, 3 features, a random start and order, alpha = 0.05",
-             {"X": make("chapter6_data", part="X", n=20, d=3, seed=1),
-              "y": make("chapter6_data", part="y", n=20, d=3, seed=1),
-              "w": make("chapter6_data", part="w", n=20, d=3, seed=1), "alpha": 0.05,
-              "order": make("chapter6_data", part="order", n=20, d=3, seed=1)}),
-        Case("50 random samples, 5 features, alpha = 0.02",
-             {"X": make("chapter6_data", part="X", n=50, d=5, seed=2),
-              "y": make("chapter6_data", part="y", n=50, d=5, seed=2),
-              "w": make("chapter6_data", part="w", n=50, d=5, seed=2), "alpha": 0.02,
-              "order": make("chapter6_data", part="order", n=50, d=5, seed=2)}),
+        Case(
+            "three samples of y = 1 + 2x, w = 0, alpha = 0.5, order (2, 0, 1)",
+            {
+                "X": [[1.0, 0.0], [1.0, 0.5], [1.0, 1.0]],
+                "y": [1.0, 2.0, 3.0],
+                "w": [0.0, 0.0],
+                "alpha": 0.5,
+                "order": [2, 0, 1],
+            },
+        ),
+        Case(
+            "20 random samples, 3 features, a random start and order, alpha = 0.05",
+            {
+                "X": make("chapter6_data", part="X", n=20, d=3, seed=1),
+                "y": make("chapter6_data", part="y", n=20, d=3, seed=1),
+                "w": make("chapter6_data", part="w", n=20, d=3, seed=1),
+                "alpha": 0.05,
+                "order": make("chapter6_data", part="order", n=20, d=3, seed=1),
+            },
+        ),
+        Case(
+            "50 random samples, 5 features, alpha = 0.02",
+            {
+                "X": make("chapter6_data", part="X", n=50, d=5, seed=2),
+                "y": make("chapter6_data", part="y", n=50, d=5, seed=2),
+                "w": make("chapter6_data", part="w", n=50, d=5, seed=2),
+                "alpha": 0.02,
+                "order": make("chapter6_data", part="order", n=50, d=5, seed=2),
+            },
+        ),
     ),
     reference=("rlcourse.regression.lms",),
     forbidden=("rlcourse.regression.gradient_descent", "rlcourse.regression.least_squares"),
     mistakes=(
-        Mistake("a batch step",
-                "LMS is online: after each sample the weights change, and the next sample's error "
-                "y_i - x_i . w is computed with the new weights. Computing all errors with the starting w "
-                "and adding them up is one step of batch gradient descent.",
-                lambda X, y, w, alpha, order: _w(_lms_epoch(X, y, w, alpha, order, batch=True))),
-        Mistake("the wrong sign",
-                "The error is e = y_i - x_i . w, and the step goes towards the target: w + alpha e x_i. "
-                "With w - alpha e x_i every step makes the fit worse.",
-                lambda X, y, w, alpha, order: _w(_lms_epoch(X, y, w, alpha, order, sign=-1.0))),
-        Mistake("no feature factor",
-                "Each weight moves in proportion to its own feature: w_j + alpha e x_ij (the gradient of "
-                "e^2 / 2 with respect to w_j is -e x_ij), not the same amount alpha e for every weight.",
-                lambda X, y, w, alpha, order: _w(_lms_epoch(X, y, w, alpha, order, feature=False))),
-        Mistake("the order ignored",
-                "Visit the samples in the order given by `order` (sample order[0] first): with a constant "
-                "step the result depends on the order.",
-                lambda X, y, w, alpha, order: _w(_lms_epoch(X, y, w, alpha, order, in_order=True))
-                if _if_reordered(order) else None),
-        Mistake("a factor 2",
-                "The step is alpha (y_i - x_i . w) x_i, the gradient of (y_i - x_i . w)^2 / 2; the chapter's "
-                "alpha already absorbs the 2 of the squared error (alpha = 2t).",
-                lambda X, y, w, alpha, order: _w(_lms_epoch(X, y, w, alpha, order, factor=2.0))),
+        Mistake(
+            "a batch step",
+            "LMS is online: after each sample the weights change, and the next sample's error "
+            "y_i - x_i . w is computed with the new weights. Computing all errors with the starting w "
+            "and adding them up is one step of batch gradient descent.",
+            lambda X, y, w, alpha, order: _w(_lms_epoch(X, y, w, alpha, order, batch=True)),
+        ),
+        Mistake(
+            "the wrong sign",
+            "The error is e = y_i - x_i . w, and the step goes towards the target: w + alpha e x_i. "
+            "With w - alpha e x_i every step makes the fit worse.",
+            lambda X, y, w, alpha, order: _w(_lms_epoch(X, y, w, alpha, order, sign=-1.0)),
+        ),
+        Mistake(
+            "no feature factor",
+            "Each weight moves in proportion to its own feature: w_j + alpha e x_ij (the gradient of "
+            "e^2 / 2 with respect to w_j is -e x_ij), not the same amount alpha e for every weight.",
+            lambda X, y, w, alpha, order: _w(_lms_epoch(X, y, w, alpha, order, feature=False)),
+        ),
+        Mistake(
+            "the order ignored",
+            "Visit the samples in the order given by `order` (sample order[0] first): with a constant "
+            "step the result depends on the order.",
+            lambda X, y, w, alpha, order: (
+                _w(_lms_epoch(X, y, w, alpha, order, in_order=True)) if _if_reordered(order) else None
+            ),
+        ),
+        Mistake(
+            "a factor 2",
+            "The step is alpha (y_i - x_i . w) x_i, the gradient of (y_i - x_i . w)^2 / 2; the chapter's "
+            "alpha already absorbs the 2 of the squared error (alpha = 2t).",
+            lambda X, y, w, alpha, order: _w(_lms_epoch(X, y, w, alpha, order, factor=2.0)),
+        ),
     ),
 )
 
@@ -170,26 +209,42 @@ FOURIER_2D = Question(
     compare=_close("F"),
     cases=(
         Case("three points, order 1 (4 features)", {"x": [0.0, 0.5, 1.0], "y": [0.0, 0.25, 1.0], "order": 1}),
-        Case("ten random points of the unit square, order 2 (9 features)",
-             {"x": make("chapter6_points", part="x", n=10, seed=3),
-              "y": make("chapter6_points", part="y", n=10, seed=3), "order": 2}),
-        Case("40 random points, order 3 (16 features)",
-             {"x": make("chapter6_points", part="x", n=40, seed=4),
-              "y": make("chapter6_points", part="y", n=40, seed=4), "order": 3}),
+        Case(
+            "ten random points of the unit square, order 2 (9 features)",
+            {
+                "x": make("chapter6_points", part="x", n=10, seed=3),
+                "y": make("chapter6_points", part="y", n=10, seed=3),
+                "order": 2,
+            },
+        ),
+        Case(
+            "40 random points, order 3 (16 features)",
+            {
+                "x": make("chapter6_points", part="x", n=40, seed=4),
+                "y": make("chapter6_points", part="y", n=40, seed=4),
+                "order": 3,
+            },
+        ),
     ),
     mistakes=(
-        Mistake("a product of cosines",
-                "The Fourier basis uses the cosine of a sum, cos(pi (c1 x + c2 y)), one frequency vector "
-                "c = (c1, c2) per feature; the product cos(pi c1 x) cos(pi c2 y) is another basis.",
-                lambda x, y, order: _F(_fourier_2d(x, y, order, product=True)) if order > 0 else None),
-        Mistake("the columns in the other order",
-                "Column c1 * (order + 1) + c2 holds the feature of c = (c1, c2): c1 is the slow index "
-                "(c = (0, 0), (0, 1), ..., (0, order), (1, 0), ...).",
-                lambda x, y, order: _F(_fourier_2d(x, y, order, c2_major=True)) if order > 0 else None),
-        Mistake("frequency 2 pi",
-                "The Fourier basis on [0, 1] is cos(pi c . s): with 2 pi the odd frequencies are missing and "
-                "every feature is symmetric about the middle of the square.",
-                lambda x, y, order: _F(_fourier_2d(x, y, order, freq=2 * np.pi)) if order > 0 else None),
+        Mistake(
+            "a product of cosines",
+            "The Fourier basis uses the cosine of a sum, cos(pi (c1 x + c2 y)), one frequency vector "
+            "c = (c1, c2) per feature; the product cos(pi c1 x) cos(pi c2 y) is another basis.",
+            lambda x, y, order: _F(_fourier_2d(x, y, order, product=True)) if order > 0 else None,
+        ),
+        Mistake(
+            "the columns in the other order",
+            "Column c1 * (order + 1) + c2 holds the feature of c = (c1, c2): c1 is the slow index "
+            "(c = (0, 0), (0, 1), ..., (0, order), (1, 0), ...).",
+            lambda x, y, order: _F(_fourier_2d(x, y, order, c2_major=True)) if order > 0 else None,
+        ),
+        Mistake(
+            "frequency 2 pi",
+            "The Fourier basis on [0, 1] is cos(pi c . s): with 2 pi the odd frequencies are missing and "
+            "every feature is symmetric about the middle of the square.",
+            lambda x, y, order: _F(_fourier_2d(x, y, order, freq=2 * np.pi)) if order > 0 else None,
+        ),
     ),
 )
 
@@ -199,13 +254,16 @@ FOURIER_2D = Question(
 # ----------------------------------------------------------------------
 
 SURFACE_SHAPE = choice_question(
-    "ch6.surface_shape", "The shape of the lasso's four-term surface", "answer_6_3", "c",
+    "ch6.surface_shape",
+    "The shape of the lasso's four-term surface",
+    "answer_6_3",
+    "c",
     hints={
         "a": "A saddle needs eigenvalues of opposite signs, that is det H = 4ac - b^2 < 0; here "
-             "4ac - b^2 = 4 (-0.113)(-0.334) - 0.327^2 is positive.",
+        "4ac - b^2 = 4 (-0.113)(-0.334) - 0.327^2 is positive.",
         "b": "A bowl needs both eigenvalues of H positive (a > 0 and det H > 0); here a and c are negative.",
         "d": "A trough (flat along one direction) needs an eigenvalue 0, that is det H = 0; here det H is "
-             "about 0.044, not 0.",
+        "about 0.044, not 0.",
     },
 )
 

@@ -37,8 +37,12 @@ MOVES = {"up": (0, 1), "right": (1, 0), "down": (0, -1), "left": (-1, 0)}
 def _transition(part: str, d: int, A: int, seed: int) -> Any:
     """One part of a random transition for a linear Q: ``"w"``, ``"f_sa"``, ``"f_next"`` or ``"reward"``."""
     rng = np.random.default_rng(seed)
-    parts = {"w": rng.normal(size=d), "f_sa": rng.uniform(-1.0, 1.0, size=d),
-             "f_next": rng.uniform(-1.0, 1.0, size=(A, d)), "reward": float(rng.normal())}
+    parts = {
+        "w": rng.normal(size=d),
+        "f_sa": rng.uniform(-1.0, 1.0, size=d),
+        "f_next": rng.uniform(-1.0, 1.0, size=(A, d)),
+        "reward": float(rng.normal()),
+    }
     if part not in parts:
         raise ValueError(f"part must be one of {sorted(parts)}; got {part!r}")
     return parts[part]
@@ -59,8 +63,20 @@ def _close(name: str):
 # ----------------------------------------------------------------------
 
 
-def _update(w, f_sa, f_next, reward, terminated, alpha, gamma, *, bootstrap_terminal: bool = False,
-            feature: bool = True, best: str = "max", direction: str = "f_sa") -> np.ndarray | None:
+def _update(
+    w,
+    f_sa,
+    f_next,
+    reward,
+    terminated,
+    alpha,
+    gamma,
+    *,
+    bootstrap_terminal: bool = False,
+    feature: bool = True,
+    best: str = "max",
+    direction: str = "f_sa",
+) -> np.ndarray | None:
     """One step of linear Q-learning (variants for the known mistakes)."""
     w, f_sa, f_next = (np.asarray(x, dtype=float) for x in (w, f_sa, f_next))
     q_next = (f_next * w).sum(axis=1)
@@ -83,8 +99,15 @@ def _w(x: Any) -> dict[str, Any] | None:
     return None if x is None else {"w": np.asarray(x, dtype=float)}
 
 
-_TSENG = {"w": [0.0, 0.1, 0.2], "f_sa": [1.0, 3.0, 1.0], "f_next": [[1.0, 3.0, 2.0]] * 4, "reward": -0.04,
-          "terminated": False, "alpha": 0.1, "gamma": 1.0}
+_TSENG = {
+    "w": [0.0, 0.1, 0.2],
+    "f_sa": [1.0, 3.0, 1.0],
+    "f_next": [[1.0, 3.0, 2.0]] * 4,
+    "reward": -0.04,
+    "terminated": False,
+    "alpha": 0.1,
+    "gamma": 1.0,
+}
 
 LINEAR_Q_UPDATE = Question(
     id="ch7.linear_q_update",
@@ -95,48 +118,81 @@ LINEAR_Q_UPDATE = Question(
     compare=_close("w"),
     cases=(
         Case("the lecture's w0, w1, w2: (3,1) up to (3,2), R = -0.04, gamma 1, alpha 0.1", dict(_TSENG)),
-        Case("a step into an exit (terminated), 4 features, gamma 0.9",
-             {"w": [0.5, -0.2, 0.1, 0.3], "f_sa": [1.0, 4.0, 2.0, 1.0], "f_next": [[1.0, 4.0, 2.0, 1.0]] * 4,
-              "reward": -1.0, "terminated": True, "alpha": 0.05, "gamma": 0.9}),
-        Case("random features of 5 actions, 6 weights, gamma 0.9",
-             {"w": make("chapter7_transition", part="w", d=6, A=5, seed=1),
-              "f_sa": make("chapter7_transition", part="f_sa", d=6, A=5, seed=1),
-              "f_next": make("chapter7_transition", part="f_next", d=6, A=5, seed=1),
-              "reward": make("chapter7_transition", part="reward", d=6, A=5, seed=1),
-              "terminated": False, "alpha": 0.2, "gamma": 0.9}),
-        Case("random features of 3 actions, 4 weights, gamma 0.5",
-             {"w": make("chapter7_transition", part="w", d=4, A=3, seed=2),
-              "f_sa": make("chapter7_transition", part="f_sa", d=4, A=3, seed=2),
-              "f_next": make("chapter7_transition", part="f_next", d=4, A=3, seed=2),
-              "reward": make("chapter7_transition", part="reward", d=4, A=3, seed=2),
-              "terminated": False, "alpha": 0.5, "gamma": 0.5}),
+        Case(
+            "a step into an exit (terminated), 4 features, gamma 0.9",
+            {
+                "w": [0.5, -0.2, 0.1, 0.3],
+                "f_sa": [1.0, 4.0, 2.0, 1.0],
+                "f_next": [[1.0, 4.0, 2.0, 1.0]] * 4,
+                "reward": -1.0,
+                "terminated": True,
+                "alpha": 0.05,
+                "gamma": 0.9,
+            },
+        ),
+        Case(
+            "random features of 5 actions, 6 weights, gamma 0.9",
+            {
+                "w": make("chapter7_transition", part="w", d=6, A=5, seed=1),
+                "f_sa": make("chapter7_transition", part="f_sa", d=6, A=5, seed=1),
+                "f_next": make("chapter7_transition", part="f_next", d=6, A=5, seed=1),
+                "reward": make("chapter7_transition", part="reward", d=6, A=5, seed=1),
+                "terminated": False,
+                "alpha": 0.2,
+                "gamma": 0.9,
+            },
+        ),
+        Case(
+            "random features of 3 actions, 4 weights, gamma 0.5",
+            {
+                "w": make("chapter7_transition", part="w", d=4, A=3, seed=2),
+                "f_sa": make("chapter7_transition", part="f_sa", d=4, A=3, seed=2),
+                "f_next": make("chapter7_transition", part="f_next", d=4, A=3, seed=2),
+                "reward": make("chapter7_transition", part="reward", d=4, A=3, seed=2),
+                "terminated": False,
+                "alpha": 0.5,
+                "gamma": 0.5,
+            },
+        ),
     ),
     reference=("rlcourse.linear_q.linear_q_learning",),
     mistakes=(
-        Mistake("a bootstrap at the exit",
-                "When the step terminated the episode there is no next state to bootstrap from: the target is "
-                "the reward alone (a truncated step, by contrast, keeps gamma * max Q(s', .)).",
-                lambda **a: _w(_update(**a, bootstrap_terminal=True)) if a["terminated"] else None),
-        Mistake("no feature factor",
-                "The step moves each weight in proportion to its own feature, w_i + alpha * delta * f_i(s, a): "
-                "dQ(s, a)/dw_i = f_i(s, a). Adding alpha * delta to every weight is not the gradient.",
-                lambda **a: _w(_update(**a, feature=False))),
-        Mistake("min instead of max",
-                "In the reward notation the target takes the best next action, max over a' of Q(s', a') "
-                "(the cost notation's min applies to costs, not to these rewards).",
-                lambda **a: _w(_update(**a, best="min")) if not a["terminated"] else None),
-        Mistake("the residual gradient",
-                "That is the full gradient of delta^2 / 2, including the target's dependence on w "
-                "(f(s, a) - gamma f(s', a*)): a residual-gradient method. The lecture's (semi-gradient) rule "
-                "differentiates Q(s, a) only: w + alpha * delta * f(s, a).",
-                lambda **a: _w(_update(**a, direction="residual"))),
-        Mistake("the next state's features",
-                "The weights move along the features of the pair that was updated, f(s, a), not along those "
-                "of the next state's best action.",
-                lambda **a: _w(_update(**a, direction="next"))),
-        Mistake("the mean over next actions",
-                "Q-learning bootstraps on the best next action, max over a' of Q(s', a'), not on the average.",
-                lambda **a: _w(_update(**a, best="mean")) if not a["terminated"] else None),
+        Mistake(
+            "a bootstrap at the exit",
+            "When the step terminated the episode there is no next state to bootstrap from: the target is "
+            "the reward alone (a truncated step, by contrast, keeps gamma * max Q(s', .)).",
+            lambda **a: _w(_update(**a, bootstrap_terminal=True)) if a["terminated"] else None,
+        ),
+        Mistake(
+            "no feature factor",
+            "The step moves each weight in proportion to its own feature, w_i + alpha * delta * f_i(s, a): "
+            "dQ(s, a)/dw_i = f_i(s, a). Adding alpha * delta to every weight is not the gradient.",
+            lambda **a: _w(_update(**a, feature=False)),
+        ),
+        Mistake(
+            "min instead of max",
+            "In the reward notation the target takes the best next action, max over a' of Q(s', a') "
+            "(the cost notation's min applies to costs, not to these rewards).",
+            lambda **a: _w(_update(**a, best="min")) if not a["terminated"] else None,
+        ),
+        Mistake(
+            "the residual gradient",
+            "That is the full gradient of delta^2 / 2, including the target's dependence on w "
+            "(f(s, a) - gamma f(s', a*)): a residual-gradient method. The lecture's (semi-gradient) rule "
+            "differentiates Q(s, a) only: w + alpha * delta * f(s, a).",
+            lambda **a: _w(_update(**a, direction="residual")),
+        ),
+        Mistake(
+            "the next state's features",
+            "The weights move along the features of the pair that was updated, f(s, a), not along those "
+            "of the next state's best action.",
+            lambda **a: _w(_update(**a, direction="next")),
+        ),
+        Mistake(
+            "the mean over next actions",
+            "Q-learning bootstraps on the best next action, max over a' of Q(s', a'), not on the average.",
+            lambda **a: _w(_update(**a, best="mean")) if not a["terminated"] else None,
+        ),
     ),
 )
 
@@ -146,8 +202,9 @@ LINEAR_Q_UPDATE = Question(
 # ----------------------------------------------------------------------
 
 
-def _pacman(pacman, ghost, dots, action, *, after_move: bool = True, metric: str = "euclid",
-            which: str = "closest", up: int = 1) -> np.ndarray:
+def _pacman(
+    pacman, ghost, dots, action, *, after_move: bool = True, metric: str = "euclid", which: str = "closest", up: int = 1
+) -> np.ndarray:
     p = np.asarray(pacman, dtype=float)
     if after_move:
         dx, dy = MOVES[action]
@@ -178,25 +235,37 @@ PACMAN_FEATURES = Question(
     cases=(
         Case("the chapter's board, action up", {**_BOARD, "action": "up"}),
         Case("the chapter's board, action down (onto a dot)", {**_BOARD, "action": "down"}),
-        Case("another board, action left",
-             {"pacman": [5, 3], "ghost": [1, 1], "dots": [[3, 3], [6, 6], [4, 1], [2, 5]], "action": "left"}),
-        Case("another board, action right",
-             {"pacman": [0, 0], "ghost": [2, 1], "dots": [[4, 0], [0, 3]], "action": "right"}),
+        Case(
+            "another board, action left",
+            {"pacman": [5, 3], "ghost": [1, 1], "dots": [[3, 3], [6, 6], [4, 1], [2, 5]], "action": "left"},
+        ),
+        Case(
+            "another board, action right",
+            {"pacman": [0, 0], "ghost": [2, 1], "dots": [[4, 0], [0, 3]], "action": "right"},
+        ),
     ),
     mistakes=(
-        Mistake("the features of the current square",
-                "Features of Pac-Man's position alone are the same for every action, so Q could not rank the "
-                "actions: evaluate them at the square the action leads to (up is y + 1, right is x + 1).",
-                lambda **a: _f(_pacman(**a, after_move=False))),
-        Mistake("Manhattan distances",
-                "The lecture's distances are Euclidean, sqrt((x - x_g)^2 + (y - y_g)^2).",
-                lambda **a: _f(_pacman(**a, metric="manhattan"))),
-        Mistake("the first dot instead of the closest",
-                "The feature is the distance to the closest dot: the minimum over all dots.",
-                lambda **a: _f(_pacman(**a, which="first"))),
-        Mistake("y pointing down",
-                "On this board y grows upwards: 'up' adds 1 to y, 'down' subtracts 1.",
-                lambda **a: _f(_pacman(**a, up=-1)) if MOVES[a["action"]][1] else None),
+        Mistake(
+            "the features of the current square",
+            "Features of Pac-Man's position alone are the same for every action, so Q could not rank the "
+            "actions: evaluate them at the square the action leads to (up is y + 1, right is x + 1).",
+            lambda **a: _f(_pacman(**a, after_move=False)),
+        ),
+        Mistake(
+            "Manhattan distances",
+            "The lecture's distances are Euclidean, sqrt((x - x_g)^2 + (y - y_g)^2).",
+            lambda **a: _f(_pacman(**a, metric="manhattan")),
+        ),
+        Mistake(
+            "the first dot instead of the closest",
+            "The feature is the distance to the closest dot: the minimum over all dots.",
+            lambda **a: _f(_pacman(**a, which="first")),
+        ),
+        Mistake(
+            "y pointing down",
+            "On this board y grows upwards: 'up' adds 1 to y, 'down' subtracts 1.",
+            lambda **a: _f(_pacman(**a, up=-1)) if MOVES[a["action"]][1] else None,
+        ),
     ),
 )
 
@@ -215,15 +284,27 @@ def _largest_safe_alpha() -> float:
 
 
 EFFECTIVE_STEP = number_question(
-    "ch7.effective_step", "The largest step size that never overshoots", "answer_7_3", _largest_safe_alpha(),
+    "ch7.effective_step",
+    "The largest step size that never overshoots",
+    "answer_7_3",
+    _largest_safe_alpha(),
     atol=2e-4,
     mistakes=[
-        (2 / 26, "alpha * ||f||^2 < 2 is where the updates start to diverge; they overshoot the target "
-                 "already once alpha * ||f||^2 > 1."),
-        (0.1, "0.1 is a good step size for a table, where ||f||^2 = 1; with these features one update moves "
-              "Q(s, a) by alpha * delta * ||f(s, a)||^2."),
-        (1 / 16, "That is 1 / ||f||^2 for the features of (1,1); the bound must hold for every pair, so take "
-                 "the largest ||f(s, a)||^2."),
+        (
+            2 / 26,
+            "alpha * ||f||^2 < 2 is where the updates start to diverge; they overshoot the target "
+            "already once alpha * ||f||^2 > 1.",
+        ),
+        (
+            0.1,
+            "0.1 is a good step size for a table, where ||f||^2 = 1; with these features one update moves "
+            "Q(s, a) by alpha * delta * ||f(s, a)||^2.",
+        ),
+        (
+            1 / 16,
+            "That is 1 / ||f||^2 for the features of (1,1); the bound must hold for every pair, so take "
+            "the largest ||f(s, a)||^2.",
+        ),
         (1 / np.sqrt(26), "The update moves Q(s, a) by alpha * delta * ||f||^2, the squared norm."),
     ],
 )

@@ -69,9 +69,9 @@ def _close(name: str):
 
 def _forward(weights, biases, X, *, hidden: str = "relu", output: str = "identity", bias: bool = True):
     a = np.asarray(X, dtype=float)
-    for l, (W, b) in enumerate(zip(weights, biases)):
+    for layer, (W, b) in enumerate(zip(weights, biases)):
         z = a @ np.asarray(W, dtype=float) + (np.asarray(b, dtype=float) if bias else 0.0)
-        a = nn.activation(hidden if l < len(weights) - 1 else output, z)
+        a = nn.activation(hidden if layer < len(weights) - 1 else output, z)
     return a
 
 
@@ -93,36 +93,56 @@ FORWARD = Question(
     expected=_expected_forward,
     compare=_close("y"),
     cases=(
-        Case("one hidden layer of 3 ReLUs, 2 inputs, 1 output, 2 samples",
-             {"weights": make("chapter9_net", part="weights", sizes=[2, 3, 1], seed=1),
-              "biases": make("chapter9_net", part="biases", sizes=[2, 3, 1], seed=1),
-              "X": [[1.0, -1.0], [0.5, 2.0]]}),
-        Case("the lecture's shape, 1 -> 64 -> 64 -> 64 -> 1, 7 samples",
-             {"weights": make("chapter9_net", part="weights", sizes=[1, 64, 64, 64, 1], seed=2),
-              "biases": make("chapter9_net", part="biases", sizes=[1, 64, 64, 64, 1], seed=2),
-              "X": make("chapter9_net", part="X", sizes=[1, 64, 64, 64, 1], seed=2)}),
-        Case("3 inputs -> 5 -> 4 -> 2 outputs (one per action), 7 samples",
-             {"weights": make("chapter9_net", part="weights", sizes=[3, 5, 4, 2], seed=3),
-              "biases": make("chapter9_net", part="biases", sizes=[3, 5, 4, 2], seed=3),
-              "X": make("chapter9_net", part="X", sizes=[3, 5, 4, 2], seed=3)}),
+        Case(
+            "one hidden layer of 3 ReLUs, 2 inputs, 1 output, 2 samples",
+            {
+                "weights": make("chapter9_net", part="weights", sizes=[2, 3, 1], seed=1),
+                "biases": make("chapter9_net", part="biases", sizes=[2, 3, 1], seed=1),
+                "X": [[1.0, -1.0], [0.5, 2.0]],
+            },
+        ),
+        Case(
+            "the lecture's shape, 1 -> 64 -> 64 -> 64 -> 1, 7 samples",
+            {
+                "weights": make("chapter9_net", part="weights", sizes=[1, 64, 64, 64, 1], seed=2),
+                "biases": make("chapter9_net", part="biases", sizes=[1, 64, 64, 64, 1], seed=2),
+                "X": make("chapter9_net", part="X", sizes=[1, 64, 64, 64, 1], seed=2),
+            },
+        ),
+        Case(
+            "3 inputs -> 5 -> 4 -> 2 outputs (one per action), 7 samples",
+            {
+                "weights": make("chapter9_net", part="weights", sizes=[3, 5, 4, 2], seed=3),
+                "biases": make("chapter9_net", part="biases", sizes=[3, 5, 4, 2], seed=3),
+                "X": make("chapter9_net", part="X", sizes=[3, 5, 4, 2], seed=3),
+            },
+        ),
     ),
     reference=("rlcourse.nn.predict", "rlcourse.nn.forward"),
     forbidden=("rlcourse.nn.fit", "rlcourse.nn.loss_and_gradients"),
     mistakes=(
-        Mistake("a ReLU on the output",
-                "The output layer is linear (identity): a regression or a Q-value must be able to be "
-                "negative. Apply the ReLU to the hidden layers only.",
-                lambda **a: _y(_forward(**a, output="relu"))),
-        Mistake("no ReLU",
-                "Without the nonlinearity between the layers the network is one linear map: apply "
-                "max(0, z) after every hidden layer.",
-                lambda **a: _y(_forward(**a, hidden="identity"))),
-        Mistake("the biases left out",
-                "Each layer computes a W + b: add the layer's bias vector to every row.",
-                lambda **a: _y(_forward(**a, bias=False))),
-        Mistake("sigmoids instead of ReLUs",
-                "The hidden units here are rectified linear units, max(0, z), not sigmoids.",
-                lambda **a: _y(_forward(**a, hidden="sigmoid"))),
+        Mistake(
+            "a ReLU on the output",
+            "The output layer is linear (identity): a regression or a Q-value must be able to be "
+            "negative. Apply the ReLU to the hidden layers only.",
+            lambda **a: _y(_forward(**a, output="relu")),
+        ),
+        Mistake(
+            "no ReLU",
+            "Without the nonlinearity between the layers the network is one linear map: apply "
+            "max(0, z) after every hidden layer.",
+            lambda **a: _y(_forward(**a, hidden="identity")),
+        ),
+        Mistake(
+            "the biases left out",
+            "Each layer computes a W + b: add the layer's bias vector to every row.",
+            lambda **a: _y(_forward(**a, bias=False)),
+        ),
+        Mistake(
+            "sigmoids instead of ReLUs",
+            "The hidden units here are rectified linear units, max(0, z), not sigmoids.",
+            lambda **a: _y(_forward(**a, hidden="sigmoid")),
+        ),
     ),
 )
 
@@ -132,8 +152,9 @@ FORWARD = Question(
 # ----------------------------------------------------------------------
 
 
-def _gradient(w, X, y, *, derivative: bool = True, mean: bool = True, sign: float = 1.0,
-              factor: float = 2.0) -> np.ndarray:
+def _gradient(
+    w, X, y, *, derivative: bool = True, mean: bool = True, sign: float = 1.0, factor: float = 2.0
+) -> np.ndarray:
     w, X, y = (np.asarray(v, dtype=float) for v in (w, X, y))
     f = nn.sigmoid(X @ w)
     r = (f - y) * (f * (1 - f) if derivative else 1.0)
@@ -153,31 +174,51 @@ SIGMOID_GRADIENT = Question(
     expected=lambda w, X, y: _g(_gradient(w, X, y)),
     compare=_close("grad"),
     cases=(
-        Case("one weight, the chapter's kind of data (3 samples)",
-             {"w": [2.5], "X": [[-1.0], [0.5], [2.0]], "y": [0.1, 0.7, 0.95]}),
-        Case("3 inputs, 20 samples", {"w": make("chapter9_unit", part="w", n=20, d=3, seed=1),
-                                      "X": make("chapter9_unit", part="X", n=20, d=3, seed=1),
-                                      "y": make("chapter9_unit", part="y", n=20, d=3, seed=1)}),
-        Case("5 inputs, 50 samples", {"w": make("chapter9_unit", part="w", n=50, d=5, seed=2),
-                                      "X": make("chapter9_unit", part="X", n=50, d=5, seed=2),
-                                      "y": make("chapter9_unit", part="y", n=50, d=5, seed=2)}),
+        Case(
+            "one weight, the chapter's kind of data (3 samples)",
+            {"w": [2.5], "X": [[-1.0], [0.5], [2.0]], "y": [0.1, 0.7, 0.95]},
+        ),
+        Case(
+            "3 inputs, 20 samples",
+            {
+                "w": make("chapter9_unit", part="w", n=20, d=3, seed=1),
+                "X": make("chapter9_unit", part="X", n=20, d=3, seed=1),
+                "y": make("chapter9_unit", part="y", n=20, d=3, seed=1),
+            },
+        ),
+        Case(
+            "5 inputs, 50 samples",
+            {
+                "w": make("chapter9_unit", part="w", n=50, d=5, seed=2),
+                "X": make("chapter9_unit", part="X", n=50, d=5, seed=2),
+                "y": make("chapter9_unit", part="y", n=50, d=5, seed=2),
+            },
+        ),
     ),
     reference=("rlcourse.nn.loss_and_gradients", "rlcourse.nn.backward", "rlcourse.nn.numerical_gradients"),
     mistakes=(
-        Mistake("the sigmoid's derivative forgotten",
-                "By the chain rule each sample's term carries the sigmoid's derivative, "
-                "f'(z) = f(z) (1 - f(z)) at z = x_i . w.",
-                lambda **a: _g(_gradient(**a, derivative=False))),
-        Mistake("a sum instead of the mean",
-                "The loss is the MEAN over the N samples, so its gradient has a factor 1/N.",
-                lambda **a: _g(_gradient(**a, mean=False)) if len(a["y"]) > 1 else None),
-        Mistake("the sign of the error",
-                "d/dw (f - y)^2 = 2 (f - y) f'(z) x: the error is prediction minus target. (The lecture's "
-                "update adds 2 eta sum (y - f) df/dw: that is minus the gradient, the descent step.)",
-                lambda **a: _g(_gradient(**a, sign=-1.0))),
-        Mistake("the factor 2 forgotten",
-                "The derivative of the square (f - y)^2 is 2 (f - y) times the derivative of f.",
-                lambda **a: _g(_gradient(**a, factor=1.0))),
+        Mistake(
+            "the sigmoid's derivative forgotten",
+            "By the chain rule each sample's term carries the sigmoid's derivative, "
+            "f'(z) = f(z) (1 - f(z)) at z = x_i . w.",
+            lambda **a: _g(_gradient(**a, derivative=False)),
+        ),
+        Mistake(
+            "a sum instead of the mean",
+            "The loss is the MEAN over the N samples, so its gradient has a factor 1/N.",
+            lambda **a: _g(_gradient(**a, mean=False)) if len(a["y"]) > 1 else None,
+        ),
+        Mistake(
+            "the sign of the error",
+            "d/dw (f - y)^2 = 2 (f - y) f'(z) x: the error is prediction minus target. (The lecture's "
+            "update adds 2 eta sum (y - f) df/dw: that is minus the gradient, the descent step.)",
+            lambda **a: _g(_gradient(**a, sign=-1.0)),
+        ),
+        Mistake(
+            "the factor 2 forgotten",
+            "The derivative of the square (f - y)^2 is 2 (f - y) times the derivative of f.",
+            lambda **a: _g(_gradient(**a, factor=1.0)),
+        ),
     ),
 )
 
@@ -187,13 +228,21 @@ SIGMOID_GRADIENT = Question(
 # ----------------------------------------------------------------------
 
 DEFAULT_INIT_STD = number_question(
-    "ch9.default_init_std", "The spread of nn.Linear's default weights", "answer_9_3", float(1 / np.sqrt(3 * 64)),
+    "ch9.default_init_std",
+    "The spread of nn.Linear's default weights",
+    "answer_9_3",
+    float(1 / np.sqrt(3 * 64)),
     atol=5e-4,
     mistakes=[
-        (1 / 8, "1/sqrt(64) is the half-width of the uniform distribution, not its standard deviation: a "
-                "uniform on [-a, a] has variance a^2 / 3."),
-        (float(np.sqrt(2 / 64)), "That is He initialisation, sqrt(2 / n_in); nn.Linear's default is a uniform "
-                                 "on +-1/sqrt(n_in)."),
+        (
+            1 / 8,
+            "1/sqrt(64) is the half-width of the uniform distribution, not its standard deviation: a "
+            "uniform on [-a, a] has variance a^2 / 3.",
+        ),
+        (
+            float(np.sqrt(2 / 64)),
+            "That is He initialisation, sqrt(2 / n_in); nn.Linear's default is a uniform on +-1/sqrt(n_in).",
+        ),
         (1 / (3 * 64), "That is the variance; the question asks for the standard deviation, its square root."),
     ],
 )

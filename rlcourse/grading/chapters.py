@@ -88,11 +88,13 @@ def _stochastic_policy(S: int, A: int, seed: int) -> np.ndarray:
     return np.random.default_rng(seed).dirichlet(np.ones(A), size=S)
 
 
-FACTORIES.update({
-    "chapter_gym_mdp": _gym_mdp,
-    "chapter_optimal_policy": _optimal_policy,
-    "chapter_stochastic_policy": _stochastic_policy,
-})
+FACTORIES.update(
+    {
+        "chapter_gym_mdp": _gym_mdp,
+        "chapter_optimal_policy": _optimal_policy,
+        "chapter_stochastic_policy": _stochastic_policy,
+    }
+)
 
 
 # ----------------------------------------------------------------------
@@ -112,14 +114,16 @@ def _number_compare(name: str):
             return Verdict(False, f"{name} should be a finite number; got {value}")
         if abs(value - expected["value"]) <= atol:
             return Verdict(True)
-        return Verdict(False, f"{name} = {num(value)} is not correct (answers within {num(atol)} of the right "
-                              "value are accepted)")
+        return Verdict(
+            False, f"{name} = {num(value)} is not correct (answers within {num(atol)} of the right value are accepted)"
+        )
 
     return compare
 
 
-def number_question(id: str, title: str, variable: str, value: float, *, atol: float,
-                    mistakes: Sequence[tuple[float, str]] = ()) -> Question:
+def number_question(
+    id: str, title: str, variable: str, value: float, *, atol: float, mistakes: Sequence[tuple[float, str]] = ()
+) -> Question:
     """A numerical question: the student sets ``variable`` to a number.
 
     Parameters
@@ -144,6 +148,7 @@ def number_question(id: str, title: str, variable: str, value: float, *, atol: f
     >>> [r.status for r in run_cases(q, 0.3004, q.cases)]
     ['passed']
     """
+
     def expected_of(x: float):
         return lambda: {"value": float(x), "atol": float(atol)}
 
@@ -172,8 +177,9 @@ def _choice_compare(name: str, choices: tuple[str, ...]):
     return compare
 
 
-def choice_question(id: str, title: str, variable: str, answer: str, *, choices: str = "abcd",
-                    hints: Mapping[str, str] | None = None) -> Question:
+def choice_question(
+    id: str, title: str, variable: str, answer: str, *, choices: str = "abcd", hints: Mapping[str, str] | None = None
+) -> Question:
     """A multiple-choice question: the student sets ``variable`` to a letter.
 
     Unlike the homework's multiple-choice questions, whose public test checks
@@ -193,8 +199,10 @@ def choice_question(id: str, title: str, variable: str, answer: str, *, choices:
     hints = dict(hints or {})
     unknown = set(hints) - set(options) | ({answer} & set(hints))
     if answer not in options or unknown:
-        raise ValueError(f"{id}: the answer must be one of {options} and hints only for wrong choices; "
-                         f"got answer {answer!r}, hints for {sorted(hints)}")
+        raise ValueError(
+            f"{id}: the answer must be one of {options} and hints only for wrong choices; "
+            f"got answer {answer!r}, hints for {sorted(hints)}"
+        )
 
     def expected_of(letter: str):
         return lambda: {"answer": letter}

@@ -47,8 +47,11 @@ def _indent(text: str, prefix: str) -> str:
     lines = []
     for line in text.splitlines():
         if len(prefix + line) > WIDTH:
-            lines.extend(textwrap.wrap(line, WIDTH, initial_indent=prefix, subsequent_indent=prefix + "  ",
-                                       break_on_hyphens=False))
+            lines.extend(
+                textwrap.wrap(
+                    line, WIDTH, initial_indent=prefix, subsequent_indent=prefix + "  ", break_on_hyphens=False
+                )
+            )
         else:
             lines.append(prefix + line)
     return "\n".join(lines)
@@ -72,8 +75,9 @@ def format_results(results: Sequence[CaseResult]) -> list[str]:
     return lines
 
 
-def _run(question_id: str, answer: Any, cases: Sequence[Case] | None,
-         time_limit: float | None = None) -> tuple[Any, list[CaseResult]]:
+def _run(
+    question_id: str, answer: Any, cases: Sequence[Case] | None, time_limit: float | None = None
+) -> tuple[Any, list[CaseResult]]:
     question = get_question(question_id)
     return question, run_cases(question, answer, question.cases if cases is None else cases, time_limit=time_limit)
 
@@ -115,8 +119,7 @@ def check(question_id: str, answer: Any, *, time_limit: float | None = TIME_LIMI
         print(line)
     scored, possible = total(results)
     passed = sum(r.passed for r in results)
-    print(f"public tests passed: {passed}/{len(results)} cases ({_points(scored, possible)}). "
-          + _closing(question.id))
+    print(f"public tests passed: {passed}/{len(results)} cases ({_points(scored, possible)}). " + _closing(question.id))
 
 
 def _closing(question_id: str) -> str:
@@ -145,8 +148,10 @@ def hidden_cases(question_id: str, answer: Any, cases: Sequence[Case]) -> None:
         return
     scored, possible = total(results)
     passed = sum(r.passed for r in results)
-    print(f"hidden tests (instructor's copy; removed from the student version): {passed}/{len(results)} cases "
-          f"({_points(scored, possible)})")
+    print(
+        f"hidden tests (instructor's copy; removed from the student version): {passed}/{len(results)} cases "
+        f"({_points(scored, possible)})"
+    )
     failed = [r for r in results if not r.passed]
     for line in format_results(failed):
         print(line)

@@ -94,8 +94,21 @@ class WrongArity:
     item: str | None = None  # what the answer was, when it was not a tuple or list
 
 
-_DTYPES = {"bool", "int8", "int16", "int32", "int64", "uint8", "uint16", "uint32", "uint64",
-           "float16", "float32", "float64", "longdouble"}
+_DTYPES = {
+    "bool",
+    "int8",
+    "int16",
+    "int32",
+    "int64",
+    "uint8",
+    "uint16",
+    "uint32",
+    "uint64",
+    "float16",
+    "float32",
+    "float64",
+    "longdouble",
+}
 
 
 def decode(data: Mapping[str, Any]) -> Any:
@@ -131,8 +144,12 @@ def decode(data: Mapping[str, Any]) -> Any:
         return [decode(item) for item in data["items"]]
     if kind == "wrong_arity":
         item = data.get("item")
-        return WrongArity(str(data["type"]), data.get("length"), int(data["arity"]),
-                          describe(decode(item)) if isinstance(item, dict) else None)
+        return WrongArity(
+            str(data["type"]),
+            data.get("length"),
+            int(data["arity"]),
+            describe(decode(item)) if isinstance(item, dict) else None,
+        )
     if kind == "other":
         return Opaque(str(data["type"]), str(data.get("repr", "")))
     raise ValueError(f"unknown answer kind {kind!r}")
@@ -234,20 +251,30 @@ def as_array(got: Any, name: str, shape: tuple[int, ...], *, integer: bool = Fal
     if bad.size:
         index = np.unravel_index(bad[0], got.shape)
         where = ", ".join(str(int(i)) for i in index)
-        raise Mismatch(f"{name} contains {got[index]} (not a finite number) at [{where}]"
-                       + (f" and {bad.size - 1} more entries" if bad.size > 1 else ""))
+        raise Mismatch(
+            f"{name} contains {got[index]} (not a finite number) at [{where}]"
+            + (f" and {bad.size - 1} more entries" if bad.size > 1 else "")
+        )
     return got
 
 
-def state_errors(name: str, expected: np.ndarray, got: np.ndarray, atol: float,
-                 labels: Sequence[Hashable] | None, tol_text: str | None = None) -> str:
+def state_errors(
+    name: str,
+    expected: np.ndarray,
+    got: np.ndarray,
+    atol: float,
+    labels: Sequence[Hashable] | None,
+    tol_text: str | None = None,
+) -> str:
     """A message listing the states where ``|got - expected| > atol``, largest errors first."""
     err = np.abs(got - expected)
     bad = np.flatnonzero(err > atol)
     order = bad[np.argsort(-err[bad], kind="stable")][:SHOW]
     tol_text = num(atol) if tol_text is None else tol_text
-    lines = [f"{name} is off by more than {tol_text} at {bad.size} of {expected.size} states "
-             f"(largest error {num(err.max())}):"]
+    lines = [
+        f"{name} is off by more than {tol_text} at {bad.size} of {expected.size} states "
+        f"(largest error {num(err.max())}):"
+    ]
     for s in order:
         e, g = num_pair(expected[s], got[s])
         lines.append(f"  state {label(labels, s)}: expected {e}, got {g}")
@@ -259,8 +286,15 @@ def state_errors(name: str, expected: np.ndarray, got: np.ndarray, atol: float,
 # ----------------------------------------------------------------------
 
 
-def values_close(expected: np.ndarray, got: Any, *, atol: float, name: str = "v",
-                 labels: Sequence[Hashable] | None = None, tol_text: str | None = None) -> Verdict:
+def values_close(
+    expected: np.ndarray,
+    got: Any,
+    *,
+    atol: float,
+    name: str = "v",
+    labels: Sequence[Hashable] | None = None,
+    tol_text: str | None = None,
+) -> Verdict:
     """State values within ``atol`` of the expected ones in the sup norm.
 
     ``tol_text`` is the tolerance as the message states it (default:
@@ -285,9 +319,15 @@ def values_close(expected: np.ndarray, got: Any, *, atol: float, name: str = "v"
     return Verdict(False, state_errors(name, expected, got, atol, labels, tol_text))
 
 
-def policy_up_to_ties(q: np.ndarray, got: Any, *, atol: float, name: str = "policy",
-                      state_labels: Sequence[Hashable] | None = None,
-                      action_labels: Sequence[Hashable] | None = None) -> Verdict:
+def policy_up_to_ties(
+    q: np.ndarray,
+    got: Any,
+    *,
+    atol: float,
+    name: str = "policy",
+    state_labels: Sequence[Hashable] | None = None,
+    action_labels: Sequence[Hashable] | None = None,
+) -> Verdict:
     """A deterministic policy that takes, in every state, an action optimal within ``atol``.
 
     ``q`` holds the true action values (for example ``bellman_backup(mdp,
@@ -324,8 +364,10 @@ def policy_up_to_ties(q: np.ndarray, got: Any, *, atol: float, name: str = "poli
     for s in bad[:SHOW]:
         best = np.flatnonzero(ok[s])
         names = " or ".join(label(action_labels, a) for a in best)
-        lines.append(f"  state {label(state_labels, s)}: got {label(action_labels, got[s])} "
-                     f"(q = {num(q[s, got[s]])}), optimal {names} (q = {num(q[s, best[0]])})")
+        lines.append(
+            f"  state {label(state_labels, s)}: got {label(action_labels, got[s])} "
+            f"(q = {num(q[s, got[s]])}), optimal {names} (q = {num(q[s, best[0]])})"
+        )
     return Verdict(False, "\n".join(lines))
 
 
@@ -334,9 +376,15 @@ def magnitude(x: np.ndarray) -> float:
     return max(1.0, float(np.max(np.abs(x), initial=0.0)))
 
 
-def action_values_close(expected: np.ndarray, got: Any, *, atol: float, name: str = "q",
-                        states: Sequence[Hashable] | None = None,
-                        actions: Sequence[Hashable] | None = None) -> Verdict:
+def action_values_close(
+    expected: np.ndarray,
+    got: Any,
+    *,
+    atol: float,
+    name: str = "q",
+    states: Sequence[Hashable] | None = None,
+    actions: Sequence[Hashable] | None = None,
+) -> Verdict:
     """A table of action values ``(S, A)``, entry by entry within ``atol``; the message names states and actions.
 
     Examples
@@ -380,12 +428,14 @@ def array_close(expected: np.ndarray, got: Any, *, atol: float, rtol: float = 0.
     index = tuple(int(i) for i in bad[0])
     where = ", ".join(map(str, index))
     e, g = num_pair(expected[index], got[index])
-    return Verdict(False, f"{name} differs at {len(bad)} of {expected.size} entries; first: [{where}] "
-                          f"expected {e}, got {g}")
+    return Verdict(
+        False, f"{name} differs at {len(bad)} of {expected.size} entries; first: [{where}] expected {e}, got {g}"
+    )
 
 
-def choice_equal(expected: str, got: Any, *, choices: Sequence[str], format_only: bool = False,
-                 name: str = "answer") -> Verdict:
+def choice_equal(
+    expected: str, got: Any, *, choices: Sequence[str], format_only: bool = False, name: str = "answer"
+) -> Verdict:
     """A multiple-choice answer: one of ``choices`` (case and spaces ignored), equal to ``expected``.
 
     With ``format_only`` only the form is checked (the public test of a
@@ -406,8 +456,9 @@ def choice_equal(expected: str, got: Any, *, choices: Sequence[str], format_only
     return Verdict(False, f"{name} {got.strip().lower()!r} is not correct")
 
 
-def mean_close_over_seeds(truth: float, samples: Sequence[Any], *, z: float = 4.0, atol: float = 0.0,
-                          name: str = "estimate") -> Verdict:
+def mean_close_over_seeds(
+    truth: float, samples: Sequence[Any], *, z: float = 4.0, atol: float = 0.0, name: str = "estimate"
+) -> Verdict:
     """A stochastic estimate, correct when its mean over seeds is within ``z`` standard errors.
 
     With ``n`` seeds giving estimates ``x_i``, the test passes when
@@ -440,8 +491,11 @@ def mean_close_over_seeds(truth: float, samples: Sequence[Any], *, z: float = 4.
     allowed = z * se + atol
     if abs(float(x.mean()) - truth) <= allowed:
         return Verdict(True)
-    return Verdict(False, f"{name}: the mean over {x.size} seeds is {num(x.mean())}, but the true value is "
-                          f"{num(truth)} (allowed: {num(allowed)}, that is {z:g} standard errors)")
+    return Verdict(
+        False,
+        f"{name}: the mean over {x.size} seeds is {num(x.mean())}, but the true value is "
+        f"{num(truth)} (allowed: {num(allowed)}, that is {z:g} standard errors)",
+    )
 
 
 def seed_arrays(samples: Sequence[Any], name: str, shape: tuple[int, ...]) -> np.ndarray:
@@ -456,9 +510,17 @@ def seed_arrays(samples: Sequence[Any], name: str, shape: tuple[int, ...]) -> np
     return np.array(rows).reshape((len(rows),) + tuple(shape))
 
 
-def means_agree_over_seeds(reference: Any, samples: Sequence[Any], *, z: float = 5.0, atol: float = 0.0,
-                           name: str = "estimate", labels: Sequence[Hashable] | None = None,
-                           truth: Any = None, what: str = "state") -> Verdict:
+def means_agree_over_seeds(
+    reference: Any,
+    samples: Sequence[Any],
+    *,
+    z: float = 5.0,
+    atol: float = 0.0,
+    name: str = "estimate",
+    labels: Sequence[Hashable] | None = None,
+    truth: Any = None,
+    what: str = "state",
+) -> Verdict:
     r"""A stochastic learner whose estimates have the distribution of the reference learner's.
 
     Before a learner has converged its estimates are not close to the true
@@ -524,21 +586,32 @@ def means_agree_over_seeds(reference: Any, samples: Sequence[Any], *, z: float =
     if not bad.size:
         return Verdict(True)
     order = bad[np.argsort(-(diff[bad] - allowed[bad]), kind="stable")][:SHOW]
-    lines = [f"{name}: the mean over your {n} runs differs from the reference learner's ({m} runs) by more "
-             f"than {z:g} standard errors at {bad.size} of {K} {what}s:"]
+    lines = [
+        f"{name}: the mean over your {n} runs differs from the reference learner's ({m} runs) by more "
+        f"than {z:g} standard errors at {bad.size} of {K} {what}s:"
+    ]
     exact = None if truth is None else np.asarray(truth, dtype=float).reshape(-1)
     for k in order:
-        line = (f"  {what} {label(labels, k)}: your mean {num(x[:, k].mean())} (sd {num(x[:, k].std(ddof=1))}), "
-                f"the reference's {num(ref[:, k].mean())} (sd {num(ref[:, k].std(ddof=1))}), "
-                f"allowed difference {num(allowed[k])}")
+        line = (
+            f"  {what} {label(labels, k)}: your mean {num(x[:, k].mean())} (sd {num(x[:, k].std(ddof=1))}), "
+            f"the reference's {num(ref[:, k].mean())} (sd {num(ref[:, k].std(ddof=1))}), "
+            f"allowed difference {num(allowed[k])}"
+        )
         if exact is not None:
             line += f"; exact value {num(exact[k])}"
         lines.append(line)
     return Verdict(False, "\n".join(lines))
 
 
-def close_in_enough_seeds(truth: Any, samples: Sequence[Any], *, atol: float, min_ok: int,
-                          name: str = "estimate", labels: Sequence[Hashable] | None = None) -> Verdict:
+def close_in_enough_seeds(
+    truth: Any,
+    samples: Sequence[Any],
+    *,
+    atol: float,
+    min_ok: int,
+    name: str = "estimate",
+    labels: Sequence[Hashable] | None = None,
+) -> Verdict:
     """A converging learner: within ``atol`` of the exact answer (sup norm) in at least ``min_ok`` seeds.
 
     For a learner that converges to the exact answer (Q-learning with a
@@ -571,13 +644,22 @@ def close_in_enough_seeds(truth: Any, samples: Sequence[Any], *, atol: float, mi
         return Verdict(True)
     first = int(np.flatnonzero(~ok)[0])
     detail = state_errors(name, exact.reshape(-1), x[first].reshape(-1), atol, labels)
-    return Verdict(False, f"{name} was within {num(atol)} of the exact values everywhere in {int(ok.sum())} of "
-                          f"{len(x)} runs (at least {min_ok} needed); run {first + 1}:\n"
-                          + "\n".join("  " + line for line in detail.splitlines()))
+    return Verdict(
+        False,
+        f"{name} was within {num(atol)} of the exact values everywhere in {int(ok.sum())} of "
+        f"{len(x)} runs (at least {min_ok} needed); run {first + 1}:\n"
+        + "\n".join("  " + line for line in detail.splitlines()),
+    )
 
 
-def frequencies_match(probabilities: Any, samples: Sequence[Any], *, z: float = 5.0, name: str = "action",
-                      labels: Sequence[Hashable] | None = None) -> Verdict:
+def frequencies_match(
+    probabilities: Any,
+    samples: Sequence[Any],
+    *,
+    z: float = 5.0,
+    name: str = "action",
+    labels: Sequence[Hashable] | None = None,
+) -> Verdict:
     r"""A random choice whose frequencies over many seeds match its probabilities.
 
     Each sample must be an integer index in ``0 .. K-1`` (an ``int`` or a
@@ -605,12 +687,16 @@ def frequencies_match(probabilities: Any, samples: Sequence[Any], *, z: float = 
         if isinstance(x, np.ndarray) and x.ndim == 0:
             x = x[()]
         if isinstance(x, (float, np.floating)):
-            return Verdict(False, f"{name} should be an integer index in 0..{K - 1}; call {i + 1} returned "
-                                  f"{describe(x)}, a float",
-                           hint=f"return the index of the action (an int, as np.argmax or rng.integers give), "
-                                f"not its value: a float such as {num(x)} looks like a value Q(s, a)")
+            return Verdict(
+                False,
+                f"{name} should be an integer index in 0..{K - 1}; call {i + 1} returned {describe(x)}, a float",
+                hint=f"return the index of the action (an int, as np.argmax or rng.integers give), "
+                f"not its value: a float such as {num(x)} looks like a value Q(s, a)",
+            )
         if not isinstance(x, (int, np.integer)) or isinstance(x, (bool, np.bool_)):
-            return Verdict(False, f"{name} should be an integer index in 0..{K - 1}; call {i + 1} returned {describe(x)}")
+            return Verdict(
+                False, f"{name} should be an integer index in 0..{K - 1}; call {i + 1} returned {describe(x)}"
+            )
         if not 0 <= int(x) < K:
             return Verdict(False, f"{name} should be an index in 0..{K - 1}; call {i + 1} returned {int(x)}")
         values.append(int(x))
@@ -624,6 +710,8 @@ def frequencies_match(probabilities: Any, samples: Sequence[Any], *, z: float = 
         return Verdict(True)
     lines = [f"{name} frequencies over {n} calls do not match the probabilities:"]
     for k in bad[:4]:
-        lines.append(f"  {name} {label(labels, k)}: probability {num(p[k])}, frequency {num(freq[k])} "
-                     f"(allowed difference {num(allowed[k])})")
+        lines.append(
+            f"  {name} {label(labels, k)}: probability {num(p[k])}, frequency {num(freq[k])} "
+            f"(allowed difference {num(allowed[k])})"
+        )
     return Verdict(False, "\n".join(lines))

@@ -135,8 +135,9 @@ class GradeOptions:
         if self.sandbox not in _sandbox.MODES:
             raise ValueError(f"sandbox must be one of {', '.join(_sandbox.MODES)}; got {self.sandbox!r}")
         if self.file_limit_mb < 1 or self.max_processes < 16:
-            raise ValueError(f"file_limit_mb must be >= 1 and max_processes >= 16; got {self.file_limit_mb}, "
-                             f"{self.max_processes}")
+            raise ValueError(
+                f"file_limit_mb must be >= 1 and max_processes >= 16; got {self.file_limit_mb}, {self.max_processes}"
+            )
         for name in ("timeout_cell", "timeout_total", "interrupt_grace"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"{name} must be positive; got {getattr(self, name)!r}")
@@ -236,8 +237,10 @@ def rebuild(source: SourceNotebook, submission: Any) -> tuple[list[Item], list[s
             continue
         subs = by_id.get(src.id, [])
         if len(subs) > 1 and src.kind != "demo":  # copying a demonstration to play with it is fine
-            flags.append(f"cell {src.id!r} appears {len(subs)} times"
-                         + (" (all copies were run, in order)" if src.kind == "solution" else ""))
+            flags.append(
+                f"cell {src.id!r} appears {len(subs)} times"
+                + (" (all copies were run, in order)" if src.kind == "solution" else "")
+            )
         if src.kind in ("setup", "check", "demo"):
             given = student_source(src)
             if src.kind != "demo":
@@ -266,8 +269,9 @@ def rebuild(source: SourceNotebook, submission: Any) -> tuple[list[Item], list[s
             if any(c.get("cell_type") != "markdown" for c in subs):
                 flags.append(f"written answer {src.id!r} changed from markdown to code (its text is reported as is)")
             written[src.id] = "\n\n".join(_text(c) for c in subs)
-            items.append(Item("written", written[src.id], src.id, cell_type="markdown",
-                              **(where(subs[0]) if subs else {})))
+            items.append(
+                Item("written", written[src.id], src.id, cell_type="markdown", **(where(subs[0]) if subs else {}))
+            )
         add_extras(src.id)
     return items, flags, notes, written
 
@@ -293,13 +297,20 @@ def scan(items: Sequence[Item], forbidden: dict[str, list[str]]) -> list[str]:
         except SyntaxError:
             continue
         for node in ast.walk(tree):
-            if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef, ast.ClassDef)) and node.name == "check" \
-                    or isinstance(node, ast.Name) and node.id == "check" and isinstance(node.ctx, ast.Store):
+            if (
+                isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef, ast.ClassDef))
+                and node.name == "check"
+                or isinstance(node, ast.Name)
+                and node.id == "check"
+                and isinstance(node.ctx, ast.Store)
+            ):
                 flags.append("redefines check (ignored: the grader runs its own tests)")
             elif isinstance(node, ast.ImportFrom) and (node.module or "").startswith("rlcourse"):
                 module = node.module or ""
                 for alias in node.names:
-                    if module.startswith("rlcourse.grading") and (module != "rlcourse.grading" or alias.name != "check"):
+                    if module.startswith("rlcourse.grading") and (
+                        module != "rlcourse.grading" or alias.name != "check"
+                    ):
                         flags.append(f"imports the grader's internals ({module}.{alias.name})")
                     elif f"{module}.{alias.name}" in names.values():
                         flags.append(f"imports the package's reference {module}.{alias.name}")
@@ -332,17 +343,22 @@ def scan(items: Sequence[Item], forbidden: dict[str, list[str]]) -> list[str]:
 
 
 def _preamble() -> str:
-    return (f"{INJECTED}: grading starts (injected; not part of the submission)\n"
-            '__import__("sys").audit("rlcourse.grader.begin")\n')
+    return (
+        f"{INJECTED}: grading starts (injected; not part of the submission)\n"
+        '__import__("sys").audit("rlcourse.grader.begin")\n'
+    )
 
 
 def _harness_cell(question: str, spec: dict) -> str:
-    return (f"{INJECTED}: the tests of {question} (injected in place of the check cell; not part of the submission)\n"
-            f'__import__("sys").audit("rlcourse.grader.run", {json.dumps(spec)!r}, globals())\n')
+    return (
+        f"{INJECTED}: the tests of {question} (injected in place of the check cell; not part of the submission)\n"
+        f'__import__("sys").audit("rlcourse.grader.run", {json.dumps(spec)!r}, globals())\n'
+    )
 
 
-def _score_question(question_id: str, cases: list[Case], events: list[dict], run: CellRun | None,
-                    options: GradeOptions) -> list[CaseResult]:
+def _score_question(
+    question_id: str, cases: list[Case], events: list[dict], run: CellRun | None, options: GradeOptions
+) -> list[CaseResult]:
     question = get_question(question_id)
     if run is None:
         reason = "not run: the total time limit of the submission was reached first"
@@ -368,7 +384,11 @@ def _score_question(question_id: str, cases: list[Case], events: list[dict], run
     results = []
     for i, case in enumerate(cases):
         record = missing or reference or records.get(i)
-        if record is not None and record.get("status") == "error" and record["error"].get("type") == "KeyboardInterrupt":
+        if (
+            record is not None
+            and record.get("status") == "error"
+            and record["error"].get("type") == "KeyboardInterrupt"
+        ):
             record = None
             started = True
         else:
@@ -445,9 +465,16 @@ def _reference_files(questions: Sequence[str]) -> dict[str, str]:
     return files
 
 
-def grade_submission(path: Path, sources: dict[str, SourceNotebook], name: str,
-                     options: GradeOptions = GradeOptions(), *, source_dir: Path | None = None,
-                     out_dir: Path | None = None, submissions: Sequence[Path] = ()) -> Graded:
+def grade_submission(
+    path: Path,
+    sources: dict[str, SourceNotebook],
+    name: str,
+    options: GradeOptions = GradeOptions(),
+    *,
+    source_dir: Path | None = None,
+    out_dir: Path | None = None,
+    submissions: Sequence[Path] = (),
+) -> Graded:
     """Grade one submission; returns its report (see :mod:`report`) and the executed copy, writes nothing.
 
     ``source_dir``, ``out_dir`` and ``submissions`` are what the sandbox
@@ -483,21 +510,33 @@ def grade_submission(path: Path, sources: dict[str, SourceNotebook], name: str,
         ipc.mkdir()
         shutil.copyfile(path, work / path.name)  # the student's file is only ever read
         _seed_matplotlib_cache(work / ".config" / "matplotlib")
-        hidden = _sandbox.hidden_paths(source_dir or Path(source.path).parent, out_dir or tmp / "out",
-                                       submissions or [path], tmp)
-        deny = [] if sandbox == "bwrap" else [
-            [str(Path(source_dir or Path(source.path).parent).resolve()), "the instructor's source folder"],
-            *([[str(Path(out_dir).resolve()), "the grader's output folder"]] if out_dir else []),
-            *[[str(Path(p).resolve().parent), "the submissions' folder"] for p in (submissions or [path])],
-            [str(tmp.resolve()), "the grader's temporary folder"]]
+        hidden = _sandbox.hidden_paths(
+            source_dir or Path(source.path).parent, out_dir or tmp / "out", submissions or [path], tmp
+        )
+        deny = (
+            []
+            if sandbox == "bwrap"
+            else [
+                [str(Path(source_dir or Path(source.path).parent).resolve()), "the instructor's source folder"],
+                *([[str(Path(out_dir).resolve()), "the grader's output folder"]] if out_dir else []),
+                *[[str(Path(p).resolve().parent), "the submissions' folder"] for p in (submissions or [path])],
+                [str(tmp.resolve()), "the grader's temporary folder"],
+            ]
+        )
         deny = [d for d in deny if not work.resolve().is_relative_to(d[0])]
         launch = KernelLaunch(
-            sandbox=sandbox, work=work, ipc=ipc, hidden=hidden,
-            audit={"reference_files": _reference_files(list(source.questions)), "deny": deny,
-                   "read": [str(package)]},
-            limits={"as": options.memory_limit_mb * 2**20, "fsize": options.file_limit_mb * 2**20,
-                    "cpu": [int(options.timeout_total) + 60, int(options.timeout_total) + 120],
-                    "nproc": options.max_processes if sandbox == "bwrap" else None})
+            sandbox=sandbox,
+            work=work,
+            ipc=ipc,
+            hidden=hidden,
+            audit={"reference_files": _reference_files(list(source.questions)), "deny": deny, "read": [str(package)]},
+            limits={
+                "as": options.memory_limit_mb * 2**20,
+                "fsize": options.file_limit_mb * 2**20,
+                "cpu": [int(options.timeout_total) + 60, int(options.timeout_total) + 120],
+                "nproc": options.max_processes if sandbox == "bwrap" else None,
+            },
+        )
         cells: list[Any] = [nbformat.v4.new_code_cell(_preamble())]
         roles: list[Item] = [Item("preamble", cells[0].source)]
         for item in items:
@@ -523,8 +562,9 @@ def grade_submission(path: Path, sources: dict[str, SourceNotebook], name: str,
             # auto: the sandbox works here but not for this submission; grade it without, and say so
             flags.append(f"graded WITHOUT a sandbox: the sandboxed kernel could not start ({err})")
             sandbox = launch.sandbox = "none"
-            launch.audit["deny"] = [[str(Path(source_dir or Path(source.path).parent).resolve()),
-                                     "the instructor's source folder"]]
+            launch.audit["deny"] = [
+                [str(Path(source_dir or Path(source.path).parent).resolve()), "the instructor's source folder"]
+            ]
             runs[:] = [None] * len(cells)
             events.clear()
             audit.clear()
@@ -538,8 +578,10 @@ def grade_submission(path: Path, sources: dict[str, SourceNotebook], name: str,
     flags += [f"{a['where']}: {a['text']}" for a in audit]
     changed = _changed(package_before, tree_digest(package))
     if changed:
-        flags.append(f"the installed package changed while this submission was graded: {', '.join(changed[:5])}"
-                     + (f" and {len(changed) - 5} more" if len(changed) > 5 else ""))
+        flags.append(
+            f"the installed package changed while this submission was graded: {', '.join(changed[:5])}"
+            + (f" and {len(changed) - 5} more" if len(changed) > 5 else "")
+        )
     if source_dir:
         changed = _changed(source_before, tree_digest(source_dir))
         if changed:
@@ -561,19 +603,30 @@ def grade_submission(path: Path, sources: dict[str, SourceNotebook], name: str,
     questions = _in_source_order(source, questions)
     cell_reports = [
         {"role": r.role, "id": r.cell_id, "question": r.question, "position": r.position, **_run_json(runs[i])}
-        for i, r in enumerate(roles) if r.cell_type == "code"
+        for i, r in enumerate(roles)
+        if r.cell_type == "code"
     ]
     stored = reporting.stored_copy(graded, roles, options.output_limit)
-    report = reporting.build({**base, "sandbox": sandbox}, assignment, questions, list(dict.fromkeys(flags)), notes,
-                             errors, cell_reports, time.perf_counter() - started)
+    report = reporting.build(
+        {**base, "sandbox": sandbox},
+        assignment,
+        questions,
+        list(dict.fromkeys(flags)),
+        notes,
+        errors,
+        cell_reports,
+        time.perf_counter() - started,
+    )
     return Graded(report, stored)
 
 
 def _seed_matplotlib_cache(folder: Path) -> None:
     """Copy the grader's matplotlib font list into the kernel's config folder (saves building it each time)."""
     folder.mkdir(parents=True, exist_ok=True)
-    homes = [os.environ.get("MPLCONFIGDIR"), os.path.join(os.environ.get("XDG_CACHE_HOME") or
-                                                          os.path.expanduser("~/.cache"), "matplotlib")]
+    homes = [
+        os.environ.get("MPLCONFIGDIR"),
+        os.path.join(os.environ.get("XDG_CACHE_HOME") or os.path.expanduser("~/.cache"), "matplotlib"),
+    ]
     for home in filter(None, homes):
         for font_list in sorted(Path(home).glob("fontlist-v*.json")):
             shutil.copyfile(font_list, folder / font_list.name)
@@ -602,9 +655,13 @@ def _demo_names(source: SourceNotebook) -> set[str]:
 def _demo_hint(result: CaseResult, demo_names: set[str]) -> CaseResult:
     match = re.match(r".* raised NameError: name '(\w+)' is not defined", result.message)
     if result.status == "error" and match and match.group(1) in demo_names and not result.hint:
-        return dataclasses.replace(result, hint=(
-            f"{match.group(1)} is defined in a demonstration cell, which the grader does not run: "
-            "define what your answer needs in your answer cell"))
+        return dataclasses.replace(
+            result,
+            hint=(
+                f"{match.group(1)} is defined in a demonstration cell, which the grader does not run: "
+                "define what your answer needs in your answer cell"
+            ),
+        )
     return result
 
 
@@ -641,8 +698,10 @@ class _Audit:
         start = self.read.get(id(channel), 0)
         channel.sync()  # what the kernel wrote before it replied is in the pipe: take it all
         if role.role == "harness" and not run.restarted:
-            channel.wait(lambda records: any(r.get("t") == "harness" and r.get("event") == "end"
-                                             for r in records[start:]), 5.0 if run.status == "ok" else 1.0)
+            channel.wait(
+                lambda records: any(r.get("t") == "harness" and r.get("event") == "end" for r in records[start:]),
+                5.0 if run.status == "ok" else 1.0,
+            )
         elif role.role == "preamble":
             channel.wait(lambda records: any(r.get("t") == "begin" for r in records[start:]), 10.0)
         elif run.restarted:
@@ -653,8 +712,9 @@ class _Audit:
         if role.role == "preamble" and not any(r.get("t") == "begin" for r in new):
             self.add(role, "the grader's audit hook did not report that it started")
         if role.role == "harness":
-            self.events[role.question] = [{k: v for k, v in r.items() if k != "t"} for r in new
-                                          if r.get("t") == "harness"]
+            self.events[role.question] = [
+                {k: v for k, v in r.items() if k != "t"} for r in new if r.get("t") == "harness"
+            ]
         for record in new:
             if record.get("t") == "flag":
                 self.add(role, record.get("text", "?"))
@@ -669,8 +729,13 @@ class _Audit:
     def finished(self, launch: KernelLaunch) -> None:
         for channel in self.session.channels:
             if not channel.wait_eof(2.0 if launch.sandbox == "bwrap" else 0.5):
-                self.audit.append({"where": "after grading", "text": "a process started by the submission still "
-                                   "held the grader's channel after its kernel was stopped"})
+                self.audit.append(
+                    {
+                        "where": "after grading",
+                        "text": "a process started by the submission still "
+                        "held the grader's channel after its kernel was stopped",
+                    }
+                )
                 break
         if launch.sandbox == "none":
             left = survivors(launch.mark)
@@ -680,25 +745,44 @@ class _Audit:
                 except OSError:
                     pass
             if left:
-                self.audit.append({"where": "after grading", "text": f"{len(left)} process(es) started by the "
-                                   f"submission were still running after its kernel was stopped (killed: "
-                                   f"pid {', '.join(map(str, left[:5]))})"})
+                self.audit.append(
+                    {
+                        "where": "after grading",
+                        "text": f"{len(left)} process(es) started by the "
+                        f"submission were still running after its kernel was stopped (killed: "
+                        f"pid {', '.join(map(str, left[:5]))})",
+                    }
+                )
 
 
 class KernelStartFailed(RuntimeError):
     """No kernel could be started for a submission (after the retries)."""
 
 
-def execute(nb: Any, roles: list[Item], runs: list[CellRun | None], launch: KernelLaunch, options: GradeOptions,
-            log_path: Path, events: dict[str, list[dict]], audit: list[dict]) -> list[str]:
+def execute(
+    nb: Any,
+    roles: list[Item],
+    runs: list[CellRun | None],
+    launch: KernelLaunch,
+    options: GradeOptions,
+    log_path: Path,
+    events: dict[str, list[dict]],
+    audit: list[dict],
+) -> list[str]:
     """Run the cells in order within the limits; fill ``runs``, ``events`` and ``audit``; return messages.
 
     The harness's records of a question are taken from the channel right
     after its cell, before any other student code runs.
     """
     errors: list[str] = []
-    session = KernelSession(nb, launch, timeout_cell=options.timeout_cell, output_limit=options.output_limit,
-                            interrupt_grace=options.interrupt_grace, log_path=log_path)
+    session = KernelSession(
+        nb,
+        launch,
+        timeout_cell=options.timeout_cell,
+        output_limit=options.output_limit,
+        interrupt_grace=options.interrupt_grace,
+        log_path=log_path,
+    )
     watch = _Audit(session, events, audit)
     deadline = time.monotonic() + options.timeout_total
     try:
@@ -714,8 +798,9 @@ def execute(nb: Any, roles: list[Item], runs: list[CellRun | None], launch: Kern
                 continue
             remaining = deadline - time.monotonic()
             if remaining <= 0:
-                errors.append(f"the total time limit of {options.timeout_total:g} s was reached: "
-                              "the remaining cells did not run")
+                errors.append(
+                    f"the total time limit of {options.timeout_total:g} s was reached: the remaining cells did not run"
+                )
                 break
             channel = session.channel
             run = session.run(i, min(options.timeout_cell, remaining))
@@ -727,8 +812,9 @@ def execute(nb: Any, roles: list[Item], runs: list[CellRun | None], launch: Kern
                 message = f"{role.where()}: {run.error}" + ("; the kernel was restarted" if run.restarted else "")
                 errors.append(message)
                 if run.restarted:
-                    audit.append({"where": f"while {role.where()} ran",
-                                  "text": f"the kernel was restarted ({run.error})"})
+                    audit.append(
+                        {"where": f"while {role.where()} ran", "text": f"the kernel was restarted ({run.error})"}
+                    )
             if run.restarted:
                 if session.restarts > options.max_restarts:
                     errors.append(f"the kernel was restarted {session.restarts} times: grading stopped")
@@ -743,8 +829,15 @@ def execute(nb: Any, roles: list[Item], runs: list[CellRun | None], launch: Kern
     return errors
 
 
-def _replay(session: KernelSession, done: list[int], deadline: float, options: GradeOptions,
-            errors: list[str], roles: list[Item], watch: _Audit) -> bool:
+def _replay(
+    session: KernelSession,
+    done: list[int],
+    deadline: float,
+    options: GradeOptions,
+    errors: list[str],
+    roles: list[Item],
+    watch: _Audit,
+) -> bool:
     """Re-run the cells that had run before a restart (outputs are kept from the first run)."""
     nb = session.nb
     for i in done:
@@ -763,8 +856,9 @@ def _replay(session: KernelSession, done: list[int], deadline: float, options: G
     return True
 
 
-def identify(nb: Any, path: Path, sources: dict[str, SourceNotebook],
-             expected: str | None = None) -> tuple[str | None, str | None]:
+def identify(
+    nb: Any, path: Path, sources: dict[str, SourceNotebook], expected: str | None = None
+) -> tuple[str | None, str | None]:
     """The assignment of a submission, or None and why it is not graded.
 
     The notebook's metadata (what ``rlcourse assign`` wrote) and the longest
@@ -786,12 +880,16 @@ def identify(nb: Any, path: Path, sources: dict[str, SourceNotebook],
             return None, f"refused: this notebook is {found} ({how}), not {expected}"
         return expected, None
     if by_meta and by_name and by_meta != by_name:
-        return None, (f"this notebook is {by_meta} (its metadata) but its file name {path.name!r} says {by_name}: "
-                      "graded as nothing (grade with --assignment NAME to say which assignment it must be)")
+        return None, (
+            f"this notebook is {by_meta} (its metadata) but its file name {path.name!r} says {by_name}: "
+            "graded as nothing (grade with --assignment NAME to say which assignment it must be)"
+        )
     if by_meta or by_name:
         return by_meta or by_name, None
-    return None, (f"cannot tell which assignment this is (known: {', '.join(sorted(sources))}); the notebook's "
-                  "metadata has no rlcourse.assignment and the file name names none")
+    return None, (
+        f"cannot tell which assignment this is (known: {', '.join(sorted(sources))}); the notebook's "
+        "metadata has no rlcourse.assignment and the file name names none"
+    )
 
 
 def submission_names(paths: Sequence[Path]) -> list[str]:
@@ -840,25 +938,42 @@ def _sources(source_dir: str) -> dict[str, SourceNotebook]:
     return _SOURCES[source_dir]
 
 
-def _grade_task(path: str, name: str, source_dir: str, out_dir: str, options: GradeOptions,
-                submissions: tuple[str, ...] = ()) -> Graded:
+def _grade_task(
+    path: str, name: str, source_dir: str, out_dir: str, options: GradeOptions, submissions: tuple[str, ...] = ()
+) -> Graded:
     """One submission, in a worker process or in this one; never raises."""
     try:
-        return grade_submission(Path(path), _sources(source_dir), name, options, source_dir=Path(source_dir),
-                                out_dir=Path(out_dir), submissions=[Path(p) for p in submissions or (path,)])
+        return grade_submission(
+            Path(path),
+            _sources(source_dir),
+            name,
+            options,
+            source_dir=Path(source_dir),
+            out_dir=Path(out_dir),
+            submissions=[Path(p) for p in submissions or (path,)],
+        )
     except Exception as err:  # a grader bug must not lose the other submissions
         import traceback
 
         where = traceback.extract_tb(err.__traceback__)[-1]
         _log.error("grading %s failed", name, exc_info=err)
-        return _failed({"submission": name, "file": Path(path).name, "sandbox": options.sandbox},
-                       f"the grader failed on this submission: {type(err).__name__}: {err} "
-                       f"({Path(where.filename).name}, line {where.lineno})")
+        return _failed(
+            {"submission": name, "file": Path(path).name, "sandbox": options.sandbox},
+            f"the grader failed on this submission: {type(err).__name__}: {err} "
+            f"({Path(where.filename).name}, line {where.lineno})",
+        )
 
 
-def grade(paths: Sequence[Path], source_dir: Path, out_dir: Path, *, jobs: int = 1,
-          options: GradeOptions = GradeOptions(), progress: bool = True,
-          log: Callable[[str], None] = print) -> list[dict]:
+def grade(
+    paths: Sequence[Path],
+    source_dir: Path,
+    out_dir: Path,
+    *,
+    jobs: int = 1,
+    options: GradeOptions = GradeOptions(),
+    progress: bool = True,
+    log: Callable[[str], None] = print,
+) -> list[dict]:
     """Grade submissions (in parallel with ``jobs`` worker processes) and write the class reports.
 
     Returns the reports, in the order of ``paths``.  ``out_dir/gradebook.csv``
@@ -889,14 +1004,14 @@ def grade(paths: Sequence[Path], source_dir: Path, out_dir: Path, *, jobs: int =
     source_dir = str(Path(source_dir).resolve())
     sources = _sources(source_dir)  # validate the sources before grading anything
     if options.assignment is not None and options.assignment not in sources:
-        raise ValueError(f"--assignment {options.assignment}: no such source notebook "
-                         f"(known: {', '.join(sorted(sources))})")
+        raise ValueError(
+            f"--assignment {options.assignment}: no such source notebook (known: {', '.join(sorted(sources))})"
+        )
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     names = submission_names(paths)
     everyone = tuple(str(p.resolve()) for p in paths)
-    tasks = [(str(p.resolve()), n, source_dir, str(out_dir.resolve()), options, everyone)
-             for p, n in zip(paths, names)]
+    tasks = [(str(p.resolve()), n, source_dir, str(out_dir.resolve()), options, everyone) for p, n in zip(paths, names)]
     reports: dict[int, dict] = {}
     digests: dict[int, dict] = {}
 
@@ -918,8 +1033,10 @@ def grade(paths: Sequence[Path], source_dir: Path, out_dir: Path, *, jobs: int =
     digest = reporting.write_gradebook(out_dir / "gradebook.csv", ordered, [digests[i] for i in range(len(tasks))])
     for r in ordered:
         log(reporting.summary_line(r))
-    log(f"gradebook.csv sha256 {digest} (keep it: `rlcourse grade --verify {out_dir} --digest {digest}` "
-        "checks that nothing changed since)")
+    log(
+        f"gradebook.csv sha256 {digest} (keep it: `rlcourse grade --verify {out_dir} --digest {digest}` "
+        "checks that nothing changed since)"
+    )
     return ordered
 
 
@@ -957,8 +1074,13 @@ def _run_pool(tasks: list[tuple], jobs: int, done: Callable[[int, Graded], None]
     for i in run(list(range(len(tasks))), min(jobs, len(tasks))):
         if run([i], 1):
             path, name, _, _, options, _ = tasks[i]
-            done(i, _failed({"submission": name, "file": Path(path).name, "sandbox": options.sandbox},
-                            "the grader's worker process died on this submission"))
+            done(
+                i,
+                _failed(
+                    {"submission": name, "file": Path(path).name, "sandbox": options.sandbox},
+                    "the grader's worker process died on this submission",
+                ),
+            )
 
 
 def _progress(total: int, enabled: bool) -> Any:

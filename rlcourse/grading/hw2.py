@@ -253,8 +253,9 @@ def _backup_compare(args: Mapping[str, Any], expected: dict, got: Any, options: 
     q_exp = expected["q"]
     if q_exp.ndim == 1:  # the "returned v instead of q" mistake
         return values_close(q_exp, got, atol=1e-9 * magnitude(q_exp), name="q")
-    return action_values_close(q_exp, got, atol=1e-9 * magnitude(q_exp), states=expected["states"],
-                               actions=expected["actions"])
+    return action_values_close(
+        q_exp, got, atol=1e-9 * magnitude(q_exp), states=expected["states"], actions=expected["actions"]
+    )
 
 
 def _dense(P: Any) -> np.ndarray:
@@ -279,36 +280,49 @@ BELLMAN_BACKUP = Question(
     expected=lambda mdp, v: _q(mdp, dp.bellman_backup(mdp, v)),
     compare=_backup_compare,
     cases=(
-        Case("two-state MDP, gamma 0.9, v = (0, 10)",
-             {"mdp": make("two_state", gamma=0.9), "v": [0.0, 10.0]}),
-        Case("4x3 world, gamma 0.9, random values",
-             {"mdp": make("russell_norvig_4x3", gamma=0.9), "v": make("random_values", S=11, seed=1)}),
-        Case("random MDP (5 states, 3 actions), gamma 0.8, random values",
-             {"mdp": make("random_mdp", S=5, A=3, rng=2, gamma=0.8), "v": make("random_values", S=5, seed=3)}),
+        Case("two-state MDP, gamma 0.9, v = (0, 10)", {"mdp": make("two_state", gamma=0.9), "v": [0.0, 10.0]}),
+        Case(
+            "4x3 world, gamma 0.9, random values",
+            {"mdp": make("russell_norvig_4x3", gamma=0.9), "v": make("random_values", S=11, seed=1)},
+        ),
+        Case(
+            "random MDP (5 states, 3 actions), gamma 0.8, random values",
+            {"mdp": make("random_mdp", S=5, A=3, rng=2, gamma=0.8), "v": make("random_values", S=5, seed=3)},
+        ),
     ),
     reference=("rlcourse.dp.bellman_backup",),
     forbidden=_SOLVERS + ("rlcourse.dp._backup",),
     mistakes=(
-        Mistake("discount ignored",
-                "The future is discounted: q(s, a) = R(s, a) + gamma * sum_s' P(s'|s, a) v(s'). "
-                "(In the cost lecture the discount is called alpha.)",
-                lambda mdp, v: _q(mdp, mdp.R + _p_cont(mdp) @ v)),
-        Mistake("terminal states bootstrapped",
-                "A terminal state pays its reward and then the process stops: q(s, a) = R(s, a) there, "
-                "with no gamma * v(s') term. Use mdp.terminal (or mdp.P_cont, whose terminal rows are zero).",
-                lambda mdp, v: _q(mdp, mdp.R + mdp.gamma * _dense(mdp.P).reshape(mdp.n_states, mdp.n_actions, -1) @ v)),
-        Mistake("reward discounted too",
-                "Only the future is discounted: the reward R(s, a) of this step is collected now, "
-                "q = R + gamma * P v, not gamma * (R + P v).",
-                lambda mdp, v: _q(mdp, mdp.gamma * (mdp.R + _p_cont(mdp) @ v))),
-        Mistake("sum over the wrong state axis",
-                "The sum runs over the NEXT state s', the last axis of P[s, a, s']: "
-                "sum_s' P[s, a, s'] * v[s'] is P @ v, not a sum over the first axis.",
-                lambda mdp, v: _q(mdp, mdp.R + mdp.gamma * np.einsum("tas,t->sa", _p_cont(mdp), v))),
-        Mistake("returned v instead of q",
-                "bellman_backup returns the action values q(s, a), an array of shape (S, A); the max over "
-                "actions belongs to value iteration.",
-                lambda mdp, v: {"q": dp.bellman_backup(mdp, v).max(axis=1)}),
+        Mistake(
+            "discount ignored",
+            "The future is discounted: q(s, a) = R(s, a) + gamma * sum_s' P(s'|s, a) v(s'). "
+            "(In the cost lecture the discount is called alpha.)",
+            lambda mdp, v: _q(mdp, mdp.R + _p_cont(mdp) @ v),
+        ),
+        Mistake(
+            "terminal states bootstrapped",
+            "A terminal state pays its reward and then the process stops: q(s, a) = R(s, a) there, "
+            "with no gamma * v(s') term. Use mdp.terminal (or mdp.P_cont, whose terminal rows are zero).",
+            lambda mdp, v: _q(mdp, mdp.R + mdp.gamma * _dense(mdp.P).reshape(mdp.n_states, mdp.n_actions, -1) @ v),
+        ),
+        Mistake(
+            "reward discounted too",
+            "Only the future is discounted: the reward R(s, a) of this step is collected now, "
+            "q = R + gamma * P v, not gamma * (R + P v).",
+            lambda mdp, v: _q(mdp, mdp.gamma * (mdp.R + _p_cont(mdp) @ v)),
+        ),
+        Mistake(
+            "sum over the wrong state axis",
+            "The sum runs over the NEXT state s', the last axis of P[s, a, s']: "
+            "sum_s' P[s, a, s'] * v[s'] is P @ v, not a sum over the first axis.",
+            lambda mdp, v: _q(mdp, mdp.R + mdp.gamma * np.einsum("tas,t->sa", _p_cont(mdp), v)),
+        ),
+        Mistake(
+            "returned v instead of q",
+            "bellman_backup returns the action values q(s, a), an array of shape (S, A); the max over "
+            "actions belongs to value iteration.",
+            lambda mdp, v: {"q": dp.bellman_backup(mdp, v).max(axis=1)},
+        ),
     ),
 )
 
@@ -328,8 +342,13 @@ NOTATION = choice_question("hw2.notation", "Rewards and costs", "answer_notation
 def _optimal(mdp: TabularMDP) -> dict[str, Any]:
     """Exact v* and q* = backup(v*) by policy iteration (linear solves)."""
     result = dp.policy_iteration(mdp)
-    return {"v": np.array(result.v), "q": np.array(dp.bellman_backup(mdp, result.v)), "gamma": mdp.gamma,
-            "states": mdp.state_labels, "actions": mdp.action_labels}
+    return {
+        "v": np.array(result.v),
+        "q": np.array(dp.bellman_backup(mdp, result.v)),
+        "gamma": mdp.gamma,
+        "states": mdp.state_labels,
+        "actions": mdp.action_labels,
+    }
 
 
 def _vi_expected(mdp: TabularMDP, tol: float) -> dict[str, Any]:
@@ -348,8 +367,9 @@ def _vi_compare(args: Mapping[str, Any], expected: dict, got: Any, options: Mapp
     if expected["q"] is None:
         return values
     ties = 2 * expected["gamma"] * atol + 1e-12 * magnitude(expected["v"])
-    actions = policy_up_to_ties(expected["q"], policy, atol=ties, state_labels=expected["states"],
-                                action_labels=expected["actions"])
+    actions = policy_up_to_ties(
+        expected["q"], policy, atol=ties, state_labels=expected["states"], action_labels=expected["actions"]
+    )
     return _join(values, actions)
 
 
@@ -406,17 +426,28 @@ def _weak_stop(mdp: TabularMDP, tol: float) -> dict[str, Any] | None:
     if not 0 < mdp.gamma < 1:
         return None
     result = dp.value_iteration(mdp, tol=tol * mdp.gamma / (1 - mdp.gamma))
-    return {"v": np.array(result.v), "q": None, "gamma": mdp.gamma, "states": mdp.state_labels,
-            "actions": mdp.action_labels}
+    return {
+        "v": np.array(result.v),
+        "q": None,
+        "gamma": mdp.gamma,
+        "states": mdp.state_labels,
+        "actions": mdp.action_labels,
+    }
 
 
-_DISCOUNT_HINT = ("The discount multiplies the future: R(s, a) + gamma * sum_s' P(s'|s, a) v(s'). "
-                  "Tseng writes gamma; Righetti's cost lecture calls the same discount alpha (and uses gamma "
-                  "for a step size): here it is always mdp.gamma.")
-_TERMINAL_HINT = ("A terminal state pays its reward once and the process stops: its backup is R(s, a), with no "
-                  "gamma * v(s') term, so U(4,3) = +1. Use mdp.terminal (or mdp.P_cont, whose terminal rows are zero).")
-_MIN_HINT = ("The package's MDPs hold rewards, to be maximised: take the max over actions (and argmax for the "
-             "policy). Only in the cost notation, J = min_u [g + alpha * E J], is it a min.")
+_DISCOUNT_HINT = (
+    "The discount multiplies the future: R(s, a) + gamma * sum_s' P(s'|s, a) v(s'). "
+    "Tseng writes gamma; Righetti's cost lecture calls the same discount alpha (and uses gamma "
+    "for a step size): here it is always mdp.gamma."
+)
+_TERMINAL_HINT = (
+    "A terminal state pays its reward once and the process stops: its backup is R(s, a), with no "
+    "gamma * v(s') term, so U(4,3) = +1. Use mdp.terminal (or mdp.P_cont, whose terminal rows are zero)."
+)
+_MIN_HINT = (
+    "The package's MDPs hold rewards, to be maximised: take the max over actions (and argmax for the "
+    "policy). Only in the cost notation, J = min_u [g + alpha * E J], is it a min."
+)
 
 VALUE_ITERATION = Question(
     id="hw2.value_iteration",
@@ -430,27 +461,40 @@ VALUE_ITERATION = Question(
         Case("4x3 world, gamma 0.9", {"mdp": make("russell_norvig_4x3", gamma=0.9), "tol": 1e-8}),
         # gamma = 1: no contraction, no guarantee; value iteration stopped at tol = 1e-8 is within
         # about 5e-8 of v* here, and 1e-6 leaves room for other stopping rules.
-        Case("4x3 world of Russell & Norvig, gamma 1", {"mdp": make("russell_norvig_4x3"), "tol": 1e-8},
-             options={"atol": 1e-6}),
-        Case("random MDP (6 states, 2 actions), gamma 0.95, tol 1e-4",
-             {"mdp": make("random_mdp", S=6, A=2, rng=7, gamma=0.95), "tol": 1e-4}),
+        Case(
+            "4x3 world of Russell & Norvig, gamma 1",
+            {"mdp": make("russell_norvig_4x3"), "tol": 1e-8},
+            options={"atol": 1e-6},
+        ),
+        Case(
+            "random MDP (6 states, 2 actions), gamma 0.95, tol 1e-4",
+            {"mdp": make("random_mdp", S=6, A=2, rng=7, gamma=0.95), "tol": 1e-4},
+        ),
     ),
     reference=("rlcourse.dp.value_iteration",),
     forbidden=_SOLVERS + _EVALUATORS,
-    timeout_hint=("with gamma = 1 nothing makes value iteration stop but the values converging; on the 4x3 world "
-                  "they converge only if the terminal states do not bootstrap: a terminal state's backup is "
-                  "R(s, a), with no gamma * v(s') term (use mdp.terminal or mdp.P_cont). Otherwise the values "
-                  "grow for ever."),
+    timeout_hint=(
+        "with gamma = 1 nothing makes value iteration stop but the values converging; on the 4x3 world "
+        "they converge only if the terminal states do not bootstrap: a terminal state's backup is "
+        "R(s, a), with no gamma * v(s') term (use mdp.terminal or mdp.P_cont). Otherwise the values "
+        "grow for ever."
+    ),
     mistakes=(
         Mistake("discount ignored", _DISCOUNT_HINT, _no_discount),
         Mistake("terminal states bootstrapped", _TERMINAL_HINT, _bootstrapped),
         Mistake("min instead of max", _MIN_HINT, _minimised),
-        Mistake("max over the wrong axis",
-                "v(s) = max over ACTIONS of q(s, a): with q of shape (S, A) that is q.max(axis=1). "
-                "The max over axis 0 runs over states.", _wrong_axis),
-        Mistake("stopping rule too weak",
-                "Stopping when ||v_new - v|| <= tol guarantees only ||v - v*|| <= tol * gamma / (1 - gamma). "
-                "To be within tol of v*, stop when ||v_new - v|| <= tol * (1 - gamma) / gamma.", _weak_stop),
+        Mistake(
+            "max over the wrong axis",
+            "v(s) = max over ACTIONS of q(s, a): with q of shape (S, A) that is q.max(axis=1). "
+            "The max over axis 0 runs over states.",
+            _wrong_axis,
+        ),
+        Mistake(
+            "stopping rule too weak",
+            "Stopping when ||v_new - v|| <= tol guarantees only ||v - v*|| <= tol * gamma / (1 - gamma). "
+            "To be within tol of v*, stop when ||v_new - v|| <= tol * (1 - gamma) / gamma.",
+            _weak_stop,
+        ),
     ),
 )
 
@@ -468,8 +512,9 @@ def _pe_compare(args: Mapping[str, Any], expected: dict, got: Any, options: Mapp
     return values_close(expected["v"], got, atol=1e-8 * magnitude(expected["v"]), labels=expected["states"])
 
 
-def _solve(mdp: TabularMDP, policy: np.ndarray, *, terminal: bool = True, transpose: bool = False,
-           gamma: float | None = None) -> np.ndarray | None:
+def _solve(
+    mdp: TabularMDP, policy: np.ndarray, *, terminal: bool = True, transpose: bool = False, gamma: float | None = None
+) -> np.ndarray | None:
     S = mdp.n_states
     P = _p_cont(mdp) if terminal else _dense(mdp.P).reshape(S, mdp.n_actions, S)
     rows = np.arange(S)
@@ -488,25 +533,30 @@ POLICY_EVALUATION = Question(
     expected=lambda mdp, policy: _v(mdp, dp.policy_evaluation_exact(mdp, policy)),
     compare=_pe_compare,
     cases=(
-        Case("two-state MDP, gamma 0.9, policy (move, stay)",
-             {"mdp": make("two_state", gamma=0.9), "policy": [1, 0]}),
-        Case("4x3 world, gamma 0.9, always 'up'",
-             {"mdp": make("russell_norvig_4x3", gamma=0.9), "policy": [0] * 11}),
+        Case("two-state MDP, gamma 0.9, policy (move, stay)", {"mdp": make("two_state", gamma=0.9), "policy": [1, 0]}),
+        Case("4x3 world, gamma 0.9, always 'up'", {"mdp": make("russell_norvig_4x3", gamma=0.9), "policy": [0] * 11}),
     ),
     reference=("rlcourse.dp.policy_evaluation_exact",),
     forbidden=_SOLVERS + _EVALUATORS + ("rlcourse.dp.policy_chain",),
     mistakes=(
-        Mistake("discount ignored", _DISCOUNT_HINT,
-                lambda mdp, policy: None if mdp.gamma == 1 else _v(mdp, _solve(mdp, policy, gamma=1.0))),
-        Mistake("terminal states bootstrapped",
-                "A terminal state's row of P_pi must be zero (the process stops there), so that "
-                "v(s) = R(s) at a terminal. Use mdp.terminal or mdp.P_cont.",
-                lambda mdp, policy: _v(mdp, _solve(mdp, policy, terminal=False)) if mdp.terminal.any() else None),
-        Mistake("system transposed",
-                "The Bellman equation of a policy is v = r_pi + gamma * P_pi v, row s of P_pi being the "
-                "distribution of the next state from s: solve (I - gamma * P_pi) v = r_pi, not its transpose. "
-                "(Righetti: (I - alpha A) J = g_bar.)",
-                lambda mdp, policy: _v(mdp, _solve(mdp, policy, transpose=True))),
+        Mistake(
+            "discount ignored",
+            _DISCOUNT_HINT,
+            lambda mdp, policy: None if mdp.gamma == 1 else _v(mdp, _solve(mdp, policy, gamma=1.0)),
+        ),
+        Mistake(
+            "terminal states bootstrapped",
+            "A terminal state's row of P_pi must be zero (the process stops there), so that "
+            "v(s) = R(s) at a terminal. Use mdp.terminal or mdp.P_cont.",
+            lambda mdp, policy: _v(mdp, _solve(mdp, policy, terminal=False)) if mdp.terminal.any() else None,
+        ),
+        Mistake(
+            "system transposed",
+            "The Bellman equation of a policy is v = r_pi + gamma * P_pi v, row s of P_pi being the "
+            "distribution of the next state from s: solve (I - gamma * P_pi) v = r_pi, not its transpose. "
+            "(Righetti: (I - alpha A) J = g_bar.)",
+            lambda mdp, policy: _v(mdp, _solve(mdp, policy, transpose=True)),
+        ),
     ),
 )
 
@@ -523,8 +573,9 @@ def _pi_compare(args: Mapping[str, Any], expected: dict, got: Any, options: Mapp
         return Verdict(False, str(err))
     atol = 1e-8 * magnitude(expected["v"])
     values = values_close(expected["v"], v, atol=atol, labels=expected["states"])
-    actions = policy_up_to_ties(expected["q"], policy, atol=atol, state_labels=expected["states"],
-                                action_labels=expected["actions"])
+    actions = policy_up_to_ties(
+        expected["q"], policy, atol=atol, state_labels=expected["states"], action_labels=expected["actions"]
+    )
     return _join(values, actions)
 
 
@@ -542,9 +593,11 @@ POLICY_ITERATION = Question(
     ),
     reference=("rlcourse.dp.policy_iteration",),
     forbidden=_SOLVERS + _EVALUATORS,
-    timeout_hint=("policy iteration stops when the policy no longer changes: compare the new policy with the old "
-                  "one, and keep the old action where another is not strictly better (ties broken differently "
-                  "at every step never settle); and take the max over actions, not the min."),
+    timeout_hint=(
+        "policy iteration stops when the policy no longer changes: compare the new policy with the old "
+        "one, and keep the old action where another is not strictly better (ties broken differently "
+        "at every step never settle); and take the max over actions, not the min."
+    ),
     mistakes=(
         Mistake("discount ignored", _DISCOUNT_HINT, _no_discount),
         Mistake("terminal states bootstrapped", _TERMINAL_HINT, _bootstrapped),

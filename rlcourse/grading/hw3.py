@@ -72,6 +72,7 @@ from typing import Any
 
 import numpy as np
 
+from rlcourse.grading._cases import COVERAGE_WEIGHTS, Case, make
 from rlcourse.grading.compare import (
     Mismatch,
     Verdict,
@@ -88,7 +89,6 @@ from rlcourse.grading.compare import (
     seed_arrays,
     values_close,
 )
-from rlcourse.grading._cases import COVERAGE_WEIGHTS, Case, make
 from rlcourse.grading.questions import Mistake, Question, choice_question, register
 
 __all__ = ["COVERAGE_WEIGHTS", "QUESTIONS", "REFERENCE_RUNS", "REFERENCE_SEED"]
@@ -194,8 +194,20 @@ def _reference_seeds() -> list[int]:
 LECTURE_U = [0.29, 0.25, 0.34, 0.12, 0.39, 0.48, -1.0, 0.51, 0.64, 0.80, 1.0]
 
 
-def _td_expected(v, s, r, s_next, terminated, alpha, gamma, *, swap: bool = False, bootstrap: bool = False,
-                 wrong_state: bool = False, sign: float = 1.0) -> dict[str, Any] | None:
+def _td_expected(
+    v,
+    s,
+    r,
+    s_next,
+    terminated,
+    alpha,
+    gamma,
+    *,
+    swap: bool = False,
+    bootstrap: bool = False,
+    wrong_state: bool = False,
+    sign: float = 1.0,
+) -> dict[str, Any] | None:
     from rlcourse.td import td_update
 
     v = np.array(v, dtype=float)
@@ -220,11 +232,15 @@ def _td_update_compare(args: Mapping[str, Any], expected: dict, got: Any, option
     return values_close(expected["v"], got, atol=1e-12 * magnitude(expected["v"]), name="v")
 
 
-_SWAP_HINT = ("Step size and discount are swapped. In the reward notation (Tseng, and this package) alpha is the "
-              "step size and gamma the discount: U(s) <- U(s) + alpha [R(s) + gamma U(s') - U(s)]. Righetti's "
-              "cost lecture uses the opposite letters, J <- J + gamma [g + alpha J' - J].")
-_TERMINAL_HINT = ("A step that terminates the episode has no future: its target is the reward alone, r, without "
-                  "gamma * V(s'). Bootstrap only when terminated is False.")
+_SWAP_HINT = (
+    "Step size and discount are swapped. In the reward notation (Tseng, and this package) alpha is the "
+    "step size and gamma the discount: U(s) <- U(s) + alpha [R(s) + gamma U(s') - U(s)]. Righetti's "
+    "cost lecture uses the opposite letters, J <- J + gamma [g + alpha J' - J]."
+)
+_TERMINAL_HINT = (
+    "A step that terminates the episode has no future: its target is the reward alone, r, without "
+    "gamma * V(s'). Bootstrap only when terminated is False."
+)
 
 TD_UPDATE = Question(
     id="hw3.td_update",
@@ -234,28 +250,44 @@ TD_UPDATE = Question(
     expected=_td_expected,
     compare=_td_update_compare,
     cases=(
-        Case("the lecture's example: U(3,1) = 0.34 becomes 0.35 (gamma 1, alpha 0.1)",
-             {"v": LECTURE_U, "s": 2, "r": -0.04, "s_next": 5, "terminated": False, "alpha": 0.1, "gamma": 1.0}),
-        Case("the exit step from (4,3): terminated, gamma 0.9, alpha 0.5",
-             {"v": [0.0] * 10 + [0.2], "s": 10, "r": 1.0, "s_next": 10, "terminated": True, "alpha": 0.5,
-              "gamma": 0.9}),
-        Case("random values, gamma 0.8, alpha 0.25",
-             {"v": make("random_values", S=6, seed=4), "s": 1, "r": 2.0, "s_next": 4, "terminated": False,
-              "alpha": 0.25, "gamma": 0.8}),
+        Case(
+            "the lecture's example: U(3,1) = 0.34 becomes 0.35 (gamma 1, alpha 0.1)",
+            {"v": LECTURE_U, "s": 2, "r": -0.04, "s_next": 5, "terminated": False, "alpha": 0.1, "gamma": 1.0},
+        ),
+        Case(
+            "the exit step from (4,3): terminated, gamma 0.9, alpha 0.5",
+            {"v": [0.0] * 10 + [0.2], "s": 10, "r": 1.0, "s_next": 10, "terminated": True, "alpha": 0.5, "gamma": 0.9},
+        ),
+        Case(
+            "random values, gamma 0.8, alpha 0.25",
+            {
+                "v": make("random_values", S=6, seed=4),
+                "s": 1,
+                "r": 2.0,
+                "s_next": 4,
+                "terminated": False,
+                "alpha": 0.25,
+                "gamma": 0.8,
+            },
+        ),
     ),
     reference=("rlcourse.td.td_update",),
     forbidden=("rlcourse.td.td_error",),
     mistakes=(
         Mistake("alpha and gamma swapped", _SWAP_HINT, functools.partial(_td_expected, swap=True)),
         Mistake("terminal state bootstrapped", _TERMINAL_HINT, functools.partial(_td_expected, bootstrap=True)),
-        Mistake("the next state updated",
-                "The update changes the value of the state the step LEFT, v[s], towards the target "
-                "r + gamma * v[s_next]; v[s_next] stays as it is.",
-                functools.partial(_td_expected, wrong_state=True)),
-        Mistake("TD error with the wrong sign",
-                "The TD error is target minus estimate, delta = r + gamma * v[s'] - v[s]; adding alpha * delta "
-                "moves v[s] towards the target.",
-                functools.partial(_td_expected, sign=-1.0)),
+        Mistake(
+            "the next state updated",
+            "The update changes the value of the state the step LEFT, v[s], towards the target "
+            "r + gamma * v[s_next]; v[s_next] stays as it is.",
+            functools.partial(_td_expected, wrong_state=True),
+        ),
+        Mistake(
+            "TD error with the wrong sign",
+            "The TD error is target minus estimate, delta = r + gamma * v[s'] - v[s]; adding alpha * delta "
+            "moves v[s] towards the target.",
+            functools.partial(_td_expected, sign=-1.0),
+        ),
     ),
 )
 
@@ -277,8 +309,14 @@ def _exact_policy_values(env, policy, gamma: float) -> np.ndarray | None:
 def _td_runs(env, policy, n_episodes: int, alpha: float, gamma: float) -> np.ndarray:
     from rlcourse.td import td0_policy_evaluation
 
-    return np.array([td0_policy_evaluation(env, np.asarray(policy), int(n_episodes), alpha=alpha, gamma=gamma, seed=seed,
-                                           progress=False).v for seed in _reference_seeds()])
+    return np.array(
+        [
+            td0_policy_evaluation(
+                env, np.asarray(policy), int(n_episodes), alpha=alpha, gamma=gamma, seed=seed, progress=False
+            ).v
+            for seed in _reference_seeds()
+        ]
+    )
 
 
 def _prediction_expected(env, policy, n_episodes, alpha, gamma, *, mistake: str | None = None) -> dict[str, Any] | None:
@@ -298,9 +336,15 @@ def _prediction_expected(env, policy, n_episodes, alpha, gamma, *, mistake: str 
 
 
 def _prediction_compare(args: Mapping[str, Any], expected: dict, got: Any, options: Mapping[str, Any]) -> Verdict:
-    return means_agree_over_seeds(expected["samples"](), got, z=float(options.get("z", 5.0)),
-                                  atol=float(options.get("atol", 0.02)), name="v", labels=expected["labels"],
-                                  truth=expected["truth"])
+    return means_agree_over_seeds(
+        expected["samples"](),
+        got,
+        z=float(options.get("z", 5.0)),
+        atol=float(options.get("atol", 0.02)),
+        name="v",
+        labels=expected["labels"],
+        truth=expected["truth"],
+    )
 
 
 TD_PREDICTION = Question(
@@ -312,35 +356,70 @@ TD_PREDICTION = Question(
     compare=_prediction_compare,
     seed_arg="seed",
     cases=(
-        Case("4x3 world, every start cell, the optimal policy, gamma 0.9, alpha 0.1, 100 episodes",
-             {"env": make("gridworld", layout=EVERY_START),
-              "policy": make("optimal_policy", layout=EVERY_START, gamma=0.9),
-              "n_episodes": 100, "alpha": 0.1, "gamma": 0.9}, points=2, seeds=tuple(range(20))),
-        Case("the same, episodes cut (truncated) after 6 steps",
-             {"env": make("gridworld", layout=EVERY_START, time_limit=6),
-              "policy": make("optimal_policy", layout=EVERY_START, gamma=0.9),
-              "n_episodes": 100, "alpha": 0.1, "gamma": 0.9}, points=2, seeds=tuple(range(20))),
-        Case("the slides' 4x3 world from (1,1), the optimal policy, gamma 1, alpha 0.1, 100 episodes",
-             {"env": make("gridworld"), "policy": make("optimal_policy", gamma=1.0),
-              "n_episodes": 100, "alpha": 0.1, "gamma": 1.0}, points=2, seeds=tuple(range(20))),
+        Case(
+            "4x3 world, every start cell, the optimal policy, gamma 0.9, alpha 0.1, 100 episodes",
+            {
+                "env": make("gridworld", layout=EVERY_START),
+                "policy": make("optimal_policy", layout=EVERY_START, gamma=0.9),
+                "n_episodes": 100,
+                "alpha": 0.1,
+                "gamma": 0.9,
+            },
+            points=2,
+            seeds=tuple(range(20)),
+        ),
+        Case(
+            "the same, episodes cut (truncated) after 6 steps",
+            {
+                "env": make("gridworld", layout=EVERY_START, time_limit=6),
+                "policy": make("optimal_policy", layout=EVERY_START, gamma=0.9),
+                "n_episodes": 100,
+                "alpha": 0.1,
+                "gamma": 0.9,
+            },
+            points=2,
+            seeds=tuple(range(20)),
+        ),
+        Case(
+            "the slides' 4x3 world from (1,1), the optimal policy, gamma 1, alpha 0.1, 100 episodes",
+            {
+                "env": make("gridworld"),
+                "policy": make("optimal_policy", gamma=1.0),
+                "n_episodes": 100,
+                "alpha": 0.1,
+                "gamma": 1.0,
+            },
+            points=2,
+            seeds=tuple(range(20)),
+        ),
     ),
     reference=("rlcourse.td.td0_policy_evaluation",),
-    forbidden=("rlcourse.td.td_update", "rlcourse.td.td_error", "rlcourse.mc.mc_policy_evaluation",
-               "rlcourse.dp.policy_evaluation", "rlcourse.dp.policy_evaluation_exact"),
+    forbidden=(
+        "rlcourse.td.td_update",
+        "rlcourse.td.td_error",
+        "rlcourse.mc.mc_policy_evaluation",
+        "rlcourse.dp.policy_evaluation",
+        "rlcourse.dp.policy_evaluation_exact",
+    ),
     mistakes=(
         Mistake("alpha and gamma swapped", _SWAP_HINT, functools.partial(_prediction_expected, mistake="swap")),
-        Mistake("terminal states bootstrapped", _TERMINAL_HINT,
-                functools.partial(_prediction_expected, mistake="bootstrap")),
-        Mistake("truncation treated as termination",
-                "A time limit cuts the episode (truncated=True), but the state it stops in still has a future: "
-                "bootstrap with gamma * v[s'] there. Only terminated=True means there is no future; stop the "
-                "episode on terminated or truncated, but drop the bootstrap on terminated alone.",
-                functools.partial(_prediction_expected, mistake="truncation")),
-        Mistake("environment reseeded at every episode",
-                "Seed the environment once, at the first reset of the run (env.reset(seed=seed)), then call "
-                "env.reset() without a seed: reseeding every episode replays the same random outcomes, so all "
-                "episodes of a run are the same one.",
-                functools.partial(_prediction_expected, mistake="reseed")),
+        Mistake(
+            "terminal states bootstrapped", _TERMINAL_HINT, functools.partial(_prediction_expected, mistake="bootstrap")
+        ),
+        Mistake(
+            "truncation treated as termination",
+            "A time limit cuts the episode (truncated=True), but the state it stops in still has a future: "
+            "bootstrap with gamma * v[s'] there. Only terminated=True means there is no future; stop the "
+            "episode on terminated or truncated, but drop the bootstrap on terminated alone.",
+            functools.partial(_prediction_expected, mistake="truncation"),
+        ),
+        Mistake(
+            "environment reseeded at every episode",
+            "Seed the environment once, at the first reset of the run (env.reset(seed=seed)), then call "
+            "env.reset() without a seed: reseeding every episode replays the same random outcomes, so all "
+            "episodes of a run are the same one.",
+            functools.partial(_prediction_expected, mistake="reseed"),
+        ),
     ),
 )
 
@@ -403,35 +482,61 @@ EPSILON_GREEDY = Question(
     seed_arg="rng",
     seed_type="generator",
     cases=(
-        Case("q = (0, 1, 0, 0), epsilon 0.3: action 1 with probability 0.775, each other 0.075",
-             {"q_row": [0.0, 1.0, 0.0, 0.0], "epsilon": 0.3}, points=2, seeds=tuple(range(2000))),
-        Case("a tie, q = (1, 0, 1, 0), epsilon 0.2: actions 0 and 2 with probability 0.45 each",
-             {"q_row": [1.0, 0.0, 1.0, 0.0], "epsilon": 0.2}, points=2, seeds=tuple(range(2000))),
-        Case("epsilon 0, q = (2, 2, 1): always greedy, the tie broken at random",
-             {"q_row": [2.0, 2.0, 1.0], "epsilon": 0.0}, points=1, seeds=tuple(range(2000))),
+        Case(
+            "q = (0, 1, 0, 0), epsilon 0.3: action 1 with probability 0.775, each other 0.075",
+            {"q_row": [0.0, 1.0, 0.0, 0.0], "epsilon": 0.3},
+            points=2,
+            seeds=tuple(range(2000)),
+        ),
+        Case(
+            "a tie, q = (1, 0, 1, 0), epsilon 0.2: actions 0 and 2 with probability 0.45 each",
+            {"q_row": [1.0, 0.0, 1.0, 0.0], "epsilon": 0.2},
+            points=2,
+            seeds=tuple(range(2000)),
+        ),
+        Case(
+            "epsilon 0, q = (2, 2, 1): always greedy, the tie broken at random",
+            {"q_row": [2.0, 2.0, 1.0], "epsilon": 0.0},
+            points=1,
+            seeds=tuple(range(2000)),
+        ),
     ),
     reference=("rlcourse.policies.epsilon_greedy",),
-    forbidden=("rlcourse.policies.greedy_action", "rlcourse.policies.epsilon_greedy_probabilities",
-               "rlcourse.control._eps_greedy_many"),
+    forbidden=(
+        "rlcourse.policies.greedy_action",
+        "rlcourse.policies.epsilon_greedy_probabilities",
+        "rlcourse.control._eps_greedy_many",
+    ),
     mistakes=(
-        Mistake("explores among the other actions only",
-                "The course's epsilon-greedy draws the random action uniformly from ALL actions, the greedy one "
-                "included: the greedy action has probability 1 - epsilon + epsilon / A.",
-                functools.partial(_eps_probabilities, rule="others_only")),
-        Mistake("never explores",
-                "With probability epsilon the action must be random (rng.random() < epsilon decides), "
-                "whatever Q says.", functools.partial(_eps_probabilities, rule="never")),
-        Mistake("ties go to the first action",
-                "Among actions of equal value pick one at random (np.argmax always returns the first): otherwise a "
-                "table of zeros always tries action 0 first.",
-                functools.partial(_eps_probabilities, rule="first")),
-        Mistake("argmin instead of argmax",
-                "Q holds rewards to be maximised: the greedy action is argmax_a Q(s, a). Only in the cost notation "
-                "of the Righetti lecture, where Q holds costs, is it argmin_u Q(x, u).",
-                functools.partial(_eps_probabilities, rule="argmin")),
-        Mistake("greedy with probability epsilon",
-                "epsilon is the probability of the RANDOM action: explore when rng.random() < epsilon, "
-                "otherwise be greedy.", functools.partial(_eps_probabilities, rule="swapped")),
+        Mistake(
+            "explores among the other actions only",
+            "The course's epsilon-greedy draws the random action uniformly from ALL actions, the greedy one "
+            "included: the greedy action has probability 1 - epsilon + epsilon / A.",
+            functools.partial(_eps_probabilities, rule="others_only"),
+        ),
+        Mistake(
+            "never explores",
+            "With probability epsilon the action must be random (rng.random() < epsilon decides), whatever Q says.",
+            functools.partial(_eps_probabilities, rule="never"),
+        ),
+        Mistake(
+            "ties go to the first action",
+            "Among actions of equal value pick one at random (np.argmax always returns the first): otherwise a "
+            "table of zeros always tries action 0 first.",
+            functools.partial(_eps_probabilities, rule="first"),
+        ),
+        Mistake(
+            "argmin instead of argmax",
+            "Q holds rewards to be maximised: the greedy action is argmax_a Q(s, a). Only in the cost notation "
+            "of the Righetti lecture, where Q holds costs, is it argmin_u Q(x, u).",
+            functools.partial(_eps_probabilities, rule="argmin"),
+        ),
+        Mistake(
+            "greedy with probability epsilon",
+            "epsilon is the probability of the RANDOM action: explore when rng.random() < epsilon, "
+            "otherwise be greedy.",
+            functools.partial(_eps_probabilities, rule="swapped"),
+        ),
     ),
 )
 
@@ -481,30 +586,67 @@ Q_UPDATE = Question(
     expected=_q_expected,
     compare=_q_update_compare,
     cases=(
-        Case("4x3 world, random table: 'up' from (3,1) to (3,2), gamma 0.9, alpha 0.5",
-             {"q": make("random_table", S=11, A=4, seed=1), "s": 2, "a": 0, "r": -0.04, "s_next": 5,
-              "terminated": False, "alpha": 0.5, "gamma": 0.9}),
-        Case("the exit step from (4,3): terminated, gamma 0.9, alpha 0.5",
-             {"q": make("random_table", S=11, A=4, seed=2), "s": 10, "a": 1, "r": 1.0, "s_next": 10,
-              "terminated": True, "alpha": 0.5, "gamma": 0.9}),
-        Case("a bump into the wall: s' = s = (1,1), gamma 0.8, alpha 0.2",
-             {"q": make("random_table", S=11, A=4, seed=3), "s": 0, "a": 3, "r": -0.04, "s_next": 0,
-              "terminated": False, "alpha": 0.2, "gamma": 0.8}),
+        Case(
+            "4x3 world, random table: 'up' from (3,1) to (3,2), gamma 0.9, alpha 0.5",
+            {
+                "q": make("random_table", S=11, A=4, seed=1),
+                "s": 2,
+                "a": 0,
+                "r": -0.04,
+                "s_next": 5,
+                "terminated": False,
+                "alpha": 0.5,
+                "gamma": 0.9,
+            },
+        ),
+        Case(
+            "the exit step from (4,3): terminated, gamma 0.9, alpha 0.5",
+            {
+                "q": make("random_table", S=11, A=4, seed=2),
+                "s": 10,
+                "a": 1,
+                "r": 1.0,
+                "s_next": 10,
+                "terminated": True,
+                "alpha": 0.5,
+                "gamma": 0.9,
+            },
+        ),
+        Case(
+            "a bump into the wall: s' = s = (1,1), gamma 0.8, alpha 0.2",
+            {
+                "q": make("random_table", S=11, A=4, seed=3),
+                "s": 0,
+                "a": 3,
+                "r": -0.04,
+                "s_next": 0,
+                "terminated": False,
+                "alpha": 0.2,
+                "gamma": 0.8,
+            },
+        ),
     ),
     reference=("rlcourse.td.td_update",),
     mistakes=(
         Mistake("alpha and gamma swapped", _SWAP_HINT, functools.partial(_q_expected, mistake="swap")),
         Mistake("terminal state bootstrapped", _TERMINAL_HINT, functools.partial(_q_expected, mistake="bootstrap")),
-        Mistake("the same action at s' instead of the max",
-                "Q-learning bootstraps on the BEST action at s', max_a' Q(s', a'), whatever action will be taken "
-                "there (that is what makes it off-policy); SARSA uses the next action actually taken.",
-                functools.partial(_q_expected, mistake="same_action")),
-        Mistake("min instead of max",
-                "Q holds rewards: the target is r + gamma * max_a' Q(s', a'). Righetti's cost version takes the min "
-                "because its Q holds costs.", functools.partial(_q_expected, mistake="min")),
-        Mistake("the max at s instead of s'",
-                "The target looks one step ahead: r + gamma * max_a' Q(s_next, a'), the best value of the state "
-                "REACHED.", functools.partial(_q_expected, mistake="current")),
+        Mistake(
+            "the same action at s' instead of the max",
+            "Q-learning bootstraps on the BEST action at s', max_a' Q(s', a'), whatever action will be taken "
+            "there (that is what makes it off-policy); SARSA uses the next action actually taken.",
+            functools.partial(_q_expected, mistake="same_action"),
+        ),
+        Mistake(
+            "min instead of max",
+            "Q holds rewards: the target is r + gamma * max_a' Q(s', a'). Righetti's cost version takes the min "
+            "because its Q holds costs.",
+            functools.partial(_q_expected, mistake="min"),
+        ),
+        Mistake(
+            "the max at s instead of s'",
+            "The target looks one step ahead: r + gamma * max_a' Q(s_next, a'), the best value of the state REACHED.",
+            functools.partial(_q_expected, mistake="current"),
+        ),
     ),
 )
 
@@ -528,8 +670,16 @@ def _q_runs(learner: str, env, n_episodes: int, alpha: float, gamma: float, epsi
     """``max_a Q(s, a)`` of the package's learner, one row per reference run."""
     from rlcourse.control import q_learning, run_seeds, sarsa
 
-    runs = run_seeds(q_learning if learner == "q_learning" else sarsa, env, _reference_seeds(), int(n_episodes),
-                     alpha=alpha, gamma=gamma, epsilon=epsilon, progress=False)
+    runs = run_seeds(
+        q_learning if learner == "q_learning" else sarsa,
+        env,
+        _reference_seeds(),
+        int(n_episodes),
+        alpha=alpha,
+        gamma=gamma,
+        epsilon=epsilon,
+        progress=False,
+    )
     return np.array(runs.q).max(axis=2)
 
 
@@ -571,14 +721,25 @@ def _qlearning_compare(args: Mapping[str, Any], expected: dict, got: Any, option
     labels = expected["labels"]
     if options.get("criterion") == "converges" and expected["limit"] is not None:
         live = ~expected["terminal"]
-        return close_in_enough_seeds(expected["limit"][live], list(v[:, live]), atol=float(options["atol"]),
-                                     min_ok=int(options["min_ok"]), name="max_a Q(s, a)",
-                                     labels=[lab for lab, keep in zip(labels, live) if keep])
+        return close_in_enough_seeds(
+            expected["limit"][live],
+            list(v[:, live]),
+            atol=float(options["atol"]),
+            min_ok=int(options["min_ok"]),
+            name="max_a Q(s, a)",
+            labels=[lab for lab, keep in zip(labels, live) if keep],
+        )
     if expected["samples"] is None:
         return Verdict(False, "no reference runs for this comparison")
-    return means_agree_over_seeds(expected["samples"](), list(v), z=float(options.get("z", 5.0)),
-                                  atol=float(options.get("atol", 0.02)), name="max_a Q(s, a)", labels=labels,
-                                  truth=expected["truth"])
+    return means_agree_over_seeds(
+        expected["samples"](),
+        list(v),
+        z=float(options.get("z", 5.0)),
+        atol=float(options.get("atol", 0.02)),
+        name="max_a Q(s, a)",
+        labels=labels,
+        truth=expected["truth"],
+    )
 
 
 _CONVERGES = {"criterion": "converges", "atol": 0.01, "min_ok": 7}
@@ -592,34 +753,71 @@ Q_LEARNING = Question(
     compare=_qlearning_compare,
     seed_arg="seed",
     cases=(
-        Case("4x3 world without noise, every start cell, gamma 0.9, alpha 0.5, epsilon 0.5, 300 episodes: "
-             "converges to Q*",
-             {"env": make("gridworld", layout=EVERY_START, noise=0.0), "n_episodes": 300, "alpha": 0.5,
-              "gamma": 0.9, "epsilon": 0.5}, points=3, seeds=tuple(range(10)), options=_CONVERGES),
-        Case("the same, episodes cut (truncated) after 3 steps: converges to Q*",
-             {"env": make("gridworld", layout=EVERY_START, noise=0.0, time_limit=3), "n_episodes": 300,
-              "alpha": 0.5, "gamma": 0.9, "epsilon": 0.5}, points=3, seeds=tuple(range(10)), options=_CONVERGES),
-        Case("the slides' 4x3 world (noise 0.2) from (1,1), gamma 0.9, alpha 0.2, epsilon 0.3, 200 episodes: "
-             "like the package's Q-learning",
-             {"env": make("gridworld"), "n_episodes": 200, "alpha": 0.2, "gamma": 0.9, "epsilon": 0.3},
-             points=3, seeds=tuple(range(12)), options={"criterion": "reference", "z": 5.0, "atol": 0.02}),
+        Case(
+            "4x3 world without noise, every start cell, gamma 0.9, alpha 0.5, epsilon 0.5, 300 episodes: "
+            "converges to Q*",
+            {
+                "env": make("gridworld", layout=EVERY_START, noise=0.0),
+                "n_episodes": 300,
+                "alpha": 0.5,
+                "gamma": 0.9,
+                "epsilon": 0.5,
+            },
+            points=3,
+            seeds=tuple(range(10)),
+            options=_CONVERGES,
+        ),
+        Case(
+            "the same, episodes cut (truncated) after 3 steps: converges to Q*",
+            {
+                "env": make("gridworld", layout=EVERY_START, noise=0.0, time_limit=3),
+                "n_episodes": 300,
+                "alpha": 0.5,
+                "gamma": 0.9,
+                "epsilon": 0.5,
+            },
+            points=3,
+            seeds=tuple(range(10)),
+            options=_CONVERGES,
+        ),
+        Case(
+            "the slides' 4x3 world (noise 0.2) from (1,1), gamma 0.9, alpha 0.2, epsilon 0.3, 200 episodes: "
+            "like the package's Q-learning",
+            {"env": make("gridworld"), "n_episodes": 200, "alpha": 0.2, "gamma": 0.9, "epsilon": 0.3},
+            points=3,
+            seeds=tuple(range(12)),
+            options={"criterion": "reference", "z": 5.0, "atol": 0.02},
+        ),
     ),
     reference=("rlcourse.control.q_learning",),
-    forbidden=("rlcourse.control.sarsa", "rlcourse.control.run_seeds", "rlcourse.control._learn_vectorised",
-               "rlcourse.policies.epsilon_greedy", "rlcourse.policies.greedy_action", "rlcourse.td.td_update",
-               "rlcourse.dp.value_iteration", "rlcourse.dp.policy_iteration"),
+    forbidden=(
+        "rlcourse.control.sarsa",
+        "rlcourse.control.run_seeds",
+        "rlcourse.control._learn_vectorised",
+        "rlcourse.policies.epsilon_greedy",
+        "rlcourse.policies.greedy_action",
+        "rlcourse.td.td_update",
+        "rlcourse.dp.value_iteration",
+        "rlcourse.dp.policy_iteration",
+    ),
     mistakes=(
         Mistake("alpha and gamma swapped", _SWAP_HINT, functools.partial(_qlearning_expected, mistake="swap")),
-        Mistake("terminal states bootstrapped", _TERMINAL_HINT,
-                functools.partial(_qlearning_expected, mistake="bootstrap")),
-        Mistake("truncation treated as termination",
-                "A time limit cuts the episode (truncated=True), but the state it stops in still has a future: "
-                "the target there is r + gamma * max_a' Q(s', a'). Only terminated=True drops the future.",
-                functools.partial(_qlearning_expected, mistake="truncation")),
-        Mistake("SARSA instead of Q-learning",
-                "Your values look like SARSA's: Q-learning bootstraps on max_a' Q(s', a'), the best action at s', "
-                "not on the epsilon-greedy action you will take there; so it learns the values of the greedy "
-                "policy while it explores.", functools.partial(_qlearning_expected, mistake="sarsa")),
+        Mistake(
+            "terminal states bootstrapped", _TERMINAL_HINT, functools.partial(_qlearning_expected, mistake="bootstrap")
+        ),
+        Mistake(
+            "truncation treated as termination",
+            "A time limit cuts the episode (truncated=True), but the state it stops in still has a future: "
+            "the target there is r + gamma * max_a' Q(s', a'). Only terminated=True drops the future.",
+            functools.partial(_qlearning_expected, mistake="truncation"),
+        ),
+        Mistake(
+            "SARSA instead of Q-learning",
+            "Your values look like SARSA's: Q-learning bootstraps on max_a' Q(s', a'), the best action at s', "
+            "not on the epsilon-greedy action you will take there; so it learns the values of the greedy "
+            "policy while it explores.",
+            functools.partial(_qlearning_expected, mistake="sarsa"),
+        ),
     ),
 )
 
@@ -679,19 +877,27 @@ COVERAGE_FEATURES = Question(
     reference=("rlcourse.regression.coverage_features",),
     forbidden=("rlcourse.regression.polynomial_features", "rlcourse.features.polynomial_features"),
     mistakes=(
-        Mistake("xy^2 and x^2y swapped",
-                "Columns 5 and 6 are xy^2 then x^2y, in the lecture's order w5 x y^2 + w6 x^2 y.",
-                functools.partial(_coverage_expected, mistake="swap")),
-        Mistake("monomials by degree",
-                "Keep the lecture's order of the weights w0 .. w9: 1, x, x^2, x^3, xy, xy^2, x^2y, y, y^2, y^3 "
-                "(first the powers of x, then the mixed terms, then the powers of y).",
-                functools.partial(_coverage_expected, mistake="graded")),
-        Mistake("no constant column",
-                "The basis starts with the constant 1 (the weight w0): 10 columns in all.",
-                functools.partial(_coverage_expected, mistake="no_constant")),
-        Mistake("transposed",
-                "One ROW per sample and one column per feature: shape (n, 10), so that X @ w gives the n fitted "
-                "values.", functools.partial(_coverage_expected, mistake="transposed")),
+        Mistake(
+            "xy^2 and x^2y swapped",
+            "Columns 5 and 6 are xy^2 then x^2y, in the lecture's order w5 x y^2 + w6 x^2 y.",
+            functools.partial(_coverage_expected, mistake="swap"),
+        ),
+        Mistake(
+            "monomials by degree",
+            "Keep the lecture's order of the weights w0 .. w9: 1, x, x^2, x^3, xy, xy^2, x^2y, y, y^2, y^3 "
+            "(first the powers of x, then the mixed terms, then the powers of y).",
+            functools.partial(_coverage_expected, mistake="graded"),
+        ),
+        Mistake(
+            "no constant column",
+            "The basis starts with the constant 1 (the weight w0): 10 columns in all.",
+            functools.partial(_coverage_expected, mistake="no_constant"),
+        ),
+        Mistake(
+            "transposed",
+            "One ROW per sample and one column per feature: shape (n, 10), so that X @ w gives the n fitted values.",
+            functools.partial(_coverage_expected, mistake="transposed"),
+        ),
     ),
 )
 
@@ -725,13 +931,17 @@ def _ls_compare(args: Mapping[str, Any], expected: dict, got: Any, options: Mapp
     # A backward-stable solver reaches the minimum up to rounding; 1e-9 relative is far above that.
     if sse <= best * (1 + 1e-9) + 1e-12 * max(1.0, float(y @ y)):
         return Verdict(True)
-    message = (f"your w does not minimise the sum of squares: ||Xw - y||^2 = {num_pair(best, sse)[1]}, the minimum "
-               f"is {num_pair(best, sse)[0]}; largest weight error {num(np.max(np.abs(w - w_star)))}")
+    message = (
+        f"your w does not minimise the sum of squares: ||Xw - y||^2 = {num_pair(best, sse)[1]}, the minimum "
+        f"is {num_pair(best, sse)[0]}; largest weight error {num(np.max(np.abs(w - w_star)))}"
+    )
     kappa = expected["cond"]
     if kappa**2 * np.finfo(float).eps > 1e-6:
-        message += (f"\n  X is ill-conditioned (condition number {kappa:.2g}): forming X^T X squares it to about "
-                    f"{kappa**2:.1g}, and the normal equations lose that many digits. Compute the pseudo-inverse "
-                    "from X itself: np.linalg.lstsq(X, y, rcond=None) or np.linalg.pinv(X) @ y.")
+        message += (
+            f"\n  X is ill-conditioned (condition number {kappa:.2g}): forming X^T X squares it to about "
+            f"{kappa**2:.1g}, and the normal equations lose that many digits. Compute the pseudo-inverse "
+            "from X itself: np.linalg.lstsq(X, y, rcond=None) or np.linalg.pinv(X) @ y."
+        )
     return Verdict(False, message)
 
 
@@ -744,19 +954,37 @@ LEAST_SQUARES = Question(
     compare=_ls_compare,
     cases=(
         Case("three points on the line y = 1 + 2x", {"X": [[1.0, 0.0], [1.0, 1.0], [1.0, 2.0]], "y": [1.0, 3.0, 5.0]}),
-        Case("the coverage basis: 40 noisy samples of a sparse cubic",
-             {"X": make("regression", part="X", kind="coverage", n=40, seed=1),
-              "y": make("regression", part="y", kind="coverage", n=40, seed=1)}, points=2),
-        Case("a cubic polynomial fitted to 30 noisy samples of sin(2 pi x)",
-             {"X": make("regression", part="X", kind="polynomial", n=30, seed=2, degree=3),
-              "y": make("regression", part="y", kind="polynomial", n=30, seed=2, degree=3)}),
-        Case("a degree-11 polynomial on 60 points: condition number about 1e8",
-             {"X": make("regression", part="X", kind="polynomial", n=60, seed=3, degree=11),
-              "y": make("regression", part="y", kind="polynomial", n=60, seed=3, degree=11)}, points=2),
+        Case(
+            "the coverage basis: 40 noisy samples of a sparse cubic",
+            {
+                "X": make("regression", part="X", kind="coverage", n=40, seed=1),
+                "y": make("regression", part="y", kind="coverage", n=40, seed=1),
+            },
+            points=2,
+        ),
+        Case(
+            "a cubic polynomial fitted to 30 noisy samples of sin(2 pi x)",
+            {
+                "X": make("regression", part="X", kind="polynomial", n=30, seed=2, degree=3),
+                "y": make("regression", part="y", kind="polynomial", n=30, seed=2, degree=3),
+            },
+        ),
+        Case(
+            "a degree-11 polynomial on 60 points: condition number about 1e8",
+            {
+                "X": make("regression", part="X", kind="polynomial", n=60, seed=3, degree=11),
+                "y": make("regression", part="y", kind="polynomial", n=60, seed=3, degree=11),
+            },
+            points=2,
+        ),
     ),
     reference=("rlcourse.regression.least_squares",),
-    forbidden=("rlcourse.regression.ridge", "rlcourse.regression.gradient_descent", "rlcourse.regression.lasso_ista",
-               "rlcourse.regression.lms"),
+    forbidden=(
+        "rlcourse.regression.ridge",
+        "rlcourse.regression.gradient_descent",
+        "rlcourse.regression.lasso_ista",
+        "rlcourse.regression.lms",
+    ),
 )
 
 
@@ -817,32 +1045,55 @@ RIDGE = Question(
     compare=_ridge_compare,
     cases=(
         Case("one feature, one sample: w = x y / (x^2 + lam)", {"X": [[2.0]], "y": [4.0], "lam": 4.0}),
-        Case("the coverage basis, lam 0.5",
-             {"X": make("regression", part="X", kind="coverage", n=40, seed=1),
-              "y": make("regression", part="y", kind="coverage", n=40, seed=1), "lam": 0.5}, points=2),
-        Case("a degree-9 polynomial on 20 points, lam 1e-3",
-             {"X": make("regression", part="X", kind="polynomial", n=20, seed=4, degree=9),
-              "y": make("regression", part="y", kind="polynomial", n=20, seed=4, degree=9), "lam": 1e-3},
-             points=2),
+        Case(
+            "the coverage basis, lam 0.5",
+            {
+                "X": make("regression", part="X", kind="coverage", n=40, seed=1),
+                "y": make("regression", part="y", kind="coverage", n=40, seed=1),
+                "lam": 0.5,
+            },
+            points=2,
+        ),
+        Case(
+            "a degree-9 polynomial on 20 points, lam 1e-3",
+            {
+                "X": make("regression", part="X", kind="polynomial", n=20, seed=4, degree=9),
+                "y": make("regression", part="y", kind="polynomial", n=20, seed=4, degree=9),
+                "lam": 1e-3,
+            },
+            points=2,
+        ),
     ),
     reference=("rlcourse.regression.ridge",),
-    forbidden=("rlcourse.regression.least_squares", "rlcourse.regression.gradient_descent",
-               "rlcourse.regression.lasso_ista", "rlcourse.regression.lms"),
+    forbidden=(
+        "rlcourse.regression.least_squares",
+        "rlcourse.regression.gradient_descent",
+        "rlcourse.regression.lasso_ista",
+        "rlcourse.regression.lms",
+    ),
     mistakes=(
-        Mistake("penalty lam / 2",
-                "The objective is ||Xw - y||^2 + lam ||w||^2 (no 1/2 on either term): its gradient "
-                "2 X^T (Xw - y) + 2 lam w vanishes at (X^T X + lam I) w = X^T y.",
-                functools.partial(_ridge_expected, mistake="half")),
-        Mistake("penalty 2 lam",
-                "Setting the gradient 2 X^T (Xw - y) + 2 lam w to zero, the 2s cancel: (X^T X + lam I) w = X^T y.",
-                functools.partial(_ridge_expected, mistake="double")),
-        Mistake("lam added to every entry",
-                "X.T @ X + lam adds lam to EVERY entry of the matrix (numpy broadcasts a number); the penalty adds "
-                "it to the diagonal only: X.T @ X + lam * np.eye(d).",
-                functools.partial(_ridge_expected, mistake="every_entry")),
-        Mistake("intercept not penalised",
-                "Here every weight is penalised, the constant's too, as in the lecture's min (Y - WX)^2 + lam |W|^2.",
-                functools.partial(_ridge_expected, mistake="intercept")),
+        Mistake(
+            "penalty lam / 2",
+            "The objective is ||Xw - y||^2 + lam ||w||^2 (no 1/2 on either term): its gradient "
+            "2 X^T (Xw - y) + 2 lam w vanishes at (X^T X + lam I) w = X^T y.",
+            functools.partial(_ridge_expected, mistake="half"),
+        ),
+        Mistake(
+            "penalty 2 lam",
+            "Setting the gradient 2 X^T (Xw - y) + 2 lam w to zero, the 2s cancel: (X^T X + lam I) w = X^T y.",
+            functools.partial(_ridge_expected, mistake="double"),
+        ),
+        Mistake(
+            "lam added to every entry",
+            "X.T @ X + lam adds lam to EVERY entry of the matrix (numpy broadcasts a number); the penalty adds "
+            "it to the diagonal only: X.T @ X + lam * np.eye(d).",
+            functools.partial(_ridge_expected, mistake="every_entry"),
+        ),
+        Mistake(
+            "intercept not penalised",
+            "Here every weight is penalised, the constant's too, as in the lecture's min (Y - WX)^2 + lam |W|^2.",
+            functools.partial(_ridge_expected, mistake="intercept"),
+        ),
     ),
 )
 
@@ -887,19 +1138,28 @@ SOFT_THRESHOLD = Question(
     reference=("rlcourse.regression.soft_threshold",),
     forbidden=("rlcourse.regression.lasso_ista",),
     mistakes=(
-        Mistake("hard threshold",
-                "The SOFT threshold also moves the surviving values kappa towards zero: "
-                "sign(z) * max(|z| - kappa, 0). Keeping them unchanged is the hard threshold.",
-                functools.partial(_soft_expected, mistake="hard")),
-        Mistake("negative values lost",
-                "Negative values shrink towards zero too: sign(z) * max(|z| - kappa, 0), not max(z - kappa, 0).",
-                functools.partial(_soft_expected, mistake="one_sided")),
-        Mistake("the sign lost",
-                "Multiply by sign(z): the threshold shrinks |z|, and the result keeps the sign of z.",
-                functools.partial(_soft_expected, mistake="magnitude")),
-        Mistake("clipped",
-                "Clipping to [-kappa, kappa] is not shrinkage: values within kappa of zero become 0, the others "
-                "move kappa towards zero.", functools.partial(_soft_expected, mistake="clip")),
+        Mistake(
+            "hard threshold",
+            "The SOFT threshold also moves the surviving values kappa towards zero: "
+            "sign(z) * max(|z| - kappa, 0). Keeping them unchanged is the hard threshold.",
+            functools.partial(_soft_expected, mistake="hard"),
+        ),
+        Mistake(
+            "negative values lost",
+            "Negative values shrink towards zero too: sign(z) * max(|z| - kappa, 0), not max(z - kappa, 0).",
+            functools.partial(_soft_expected, mistake="one_sided"),
+        ),
+        Mistake(
+            "the sign lost",
+            "Multiply by sign(z): the threshold shrinks |z|, and the result keeps the sign of z.",
+            functools.partial(_soft_expected, mistake="magnitude"),
+        ),
+        Mistake(
+            "clipped",
+            "Clipping to [-kappa, kappa] is not shrinkage: values within kappa of zero become 0, the others "
+            "move kappa towards zero.",
+            functools.partial(_soft_expected, mistake="clip"),
+        ),
     ),
 )
 
@@ -909,8 +1169,17 @@ SOFT_THRESHOLD = Question(
 # ----------------------------------------------------------------------
 
 
-def _ista(X, y, lam, n_iter, *, step_scale: float = 1.0, lam_scale: float = 1.0, step: str = "spectral",
-          threshold_lam: bool = False) -> np.ndarray:
+def _ista(
+    X,
+    y,
+    lam,
+    n_iter,
+    *,
+    step_scale: float = 1.0,
+    lam_scale: float = 1.0,
+    step: str = "spectral",
+    threshold_lam: bool = False,
+) -> np.ndarray:
     """The package's ISTA iterate after exactly ``n_iter`` steps (``tol = 0``), with a changed step or penalty."""
     from rlcourse.regression import lasso_ista, lipschitz_constant
 
@@ -950,15 +1219,18 @@ def _lasso_compare(args: Mapping[str, Any], expected: dict, got: Any, options: M
     if not bad.size:
         return Verdict(True)
     n = int(args["n_iter"])
-    lines = [f"w after {n} iteration{'s' if n != 1 else ''} differs from the ISTA iterate at {bad.size} of {w.size} "
-             "weights:"]
+    lines = [
+        f"w after {n} iteration{'s' if n != 1 else ''} differs from the ISTA iterate at {bad.size} of {w.size} weights:"
+    ]
     for j in bad[:3]:
         e, g = num_pair(w_star[j], w[j])
         lines.append(f"  w[{j}]: expected {e}, got {g}")
     zeros_expected, zeros_got = int(np.sum(w_star == 0)), int(np.sum(w == 0))
     if zeros_expected != zeros_got:
-        lines.append(f"  the ISTA iterate has {zeros_expected} weight{'s' if zeros_expected != 1 else ''} exactly 0, "
-                     f"yours {zeros_got}")
+        lines.append(
+            f"  the ISTA iterate has {zeros_expected} weight{'s' if zeros_expected != 1 else ''} exactly 0, "
+            f"yours {zeros_got}"
+        )
     return Verdict(False, "\n".join(lines))
 
 
@@ -970,49 +1242,85 @@ LASSO_ISTA = Question(
     expected=_lasso_expected,
     compare=_lasso_compare,
     cases=(
-        Case("orthonormal columns, lam 1, one iteration: the soft-thresholded least squares",
-             {"X": [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]], "y": [3.0, -0.2, 1.0], "lam": 1.0,
-              "n_iter": 1}),
-        Case("the coverage basis, lam 2, 5 iterations",
-             {"X": make("regression", part="X", kind="coverage", n=40, seed=1),
-              "y": make("regression", part="y", kind="coverage", n=40, seed=1), "lam": 2.0, "n_iter": 5},
-             points=3),
-        Case("the coverage basis, lam 2, 2000 iterations (converged: a sparse w)",
-             {"X": make("regression", part="X", kind="coverage", n=40, seed=1),
-              "y": make("regression", part="y", kind="coverage", n=40, seed=1), "lam": 2.0, "n_iter": 2000},
-             points=3),
-        Case("a cubic on 30 points, lam 0.1, 50 iterations",
-             {"X": make("regression", part="X", kind="polynomial", n=30, seed=2, degree=3),
-              "y": make("regression", part="y", kind="polynomial", n=30, seed=2, degree=3), "lam": 0.1,
-              "n_iter": 50}, points=2),
+        Case(
+            "orthonormal columns, lam 1, one iteration: the soft-thresholded least squares",
+            {"X": [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]], "y": [3.0, -0.2, 1.0], "lam": 1.0, "n_iter": 1},
+        ),
+        Case(
+            "the coverage basis, lam 2, 5 iterations",
+            {
+                "X": make("regression", part="X", kind="coverage", n=40, seed=1),
+                "y": make("regression", part="y", kind="coverage", n=40, seed=1),
+                "lam": 2.0,
+                "n_iter": 5,
+            },
+            points=3,
+        ),
+        Case(
+            "the coverage basis, lam 2, 2000 iterations (converged: a sparse w)",
+            {
+                "X": make("regression", part="X", kind="coverage", n=40, seed=1),
+                "y": make("regression", part="y", kind="coverage", n=40, seed=1),
+                "lam": 2.0,
+                "n_iter": 2000,
+            },
+            points=3,
+        ),
+        Case(
+            "a cubic on 30 points, lam 0.1, 50 iterations",
+            {
+                "X": make("regression", part="X", kind="polynomial", n=30, seed=2, degree=3),
+                "y": make("regression", part="y", kind="polynomial", n=30, seed=2, degree=3),
+                "lam": 0.1,
+                "n_iter": 50,
+            },
+            points=2,
+        ),
     ),
     reference=("rlcourse.regression.lasso_ista",),
-    forbidden=("rlcourse.regression.gradient_descent", "rlcourse.regression._proximal_gradient",
-               "rlcourse.regression.soft_threshold", "rlcourse.regression.least_squares",
-               "rlcourse.regression.ridge"),
+    forbidden=(
+        "rlcourse.regression.gradient_descent",
+        "rlcourse.regression._proximal_gradient",
+        "rlcourse.regression.soft_threshold",
+        "rlcourse.regression.least_squares",
+        "rlcourse.regression.ridge",
+    ),
     mistakes=(
-        Mistake("threshold lam t / 2 (the penalty lam / 2)",
-                "The shrinkage after the step 2t X^T (Xw - y) is tau_{lam t}, with threshold lam * t: that is what "
-                "minimises ||Xw - y||^2 + lam ||w||_1. A threshold lam t / 2 solves the lasso of lam / 2.",
-                functools.partial(_lasso_expected, mistake="half")),
-        Mistake("the factor 2 of the gradient forgotten",
-                "The gradient of ||Xw - y||^2 is 2 X^T (Xw - y): the step is w - 2t X^T (Xw - y), as in the "
-                "lecture's iteration.", functools.partial(_lasso_expected, mistake="no_two")),
-        Mistake("step from the wrong Lipschitz constant",
-                "The gradient 2 X^T (Xw - y) is Lipschitz with L = 2 sigma_max(X)^2 (twice the largest eigenvalue "
-                "of X^T X): t = 1 / L = 1 / (2 * np.linalg.norm(X, 2)**2).",
-                functools.partial(_lasso_expected, mistake="lipschitz")),
-        Mistake("step from the Frobenius norm",
-                "Use the spectral norm, np.linalg.norm(X, 2) (the largest singular value), not np.linalg.norm(X), "
-                "the Frobenius norm: t = 1 / (2 sigma_max(X)^2).",
-                functools.partial(_lasso_expected, mistake="frobenius")),
-        Mistake("threshold lam instead of lam t",
-                "The threshold is lam * t, the penalty's weight times the step size.",
-                functools.partial(_lasso_expected, mistake="threshold_lam")),
-        Mistake("no shrinkage",
-                "Each gradient step is followed by the soft threshold tau_{lam t}: without it, this is plain "
-                "gradient descent on the least-squares error.",
-                functools.partial(_lasso_expected, mistake="no_threshold")),
+        Mistake(
+            "threshold lam t / 2 (the penalty lam / 2)",
+            "The shrinkage after the step 2t X^T (Xw - y) is tau_{lam t}, with threshold lam * t: that is what "
+            "minimises ||Xw - y||^2 + lam ||w||_1. A threshold lam t / 2 solves the lasso of lam / 2.",
+            functools.partial(_lasso_expected, mistake="half"),
+        ),
+        Mistake(
+            "the factor 2 of the gradient forgotten",
+            "The gradient of ||Xw - y||^2 is 2 X^T (Xw - y): the step is w - 2t X^T (Xw - y), as in the "
+            "lecture's iteration.",
+            functools.partial(_lasso_expected, mistake="no_two"),
+        ),
+        Mistake(
+            "step from the wrong Lipschitz constant",
+            "The gradient 2 X^T (Xw - y) is Lipschitz with L = 2 sigma_max(X)^2 (twice the largest eigenvalue "
+            "of X^T X): t = 1 / L = 1 / (2 * np.linalg.norm(X, 2)**2).",
+            functools.partial(_lasso_expected, mistake="lipschitz"),
+        ),
+        Mistake(
+            "step from the Frobenius norm",
+            "Use the spectral norm, np.linalg.norm(X, 2) (the largest singular value), not np.linalg.norm(X), "
+            "the Frobenius norm: t = 1 / (2 sigma_max(X)^2).",
+            functools.partial(_lasso_expected, mistake="frobenius"),
+        ),
+        Mistake(
+            "threshold lam instead of lam t",
+            "The threshold is lam * t, the penalty's weight times the step size.",
+            functools.partial(_lasso_expected, mistake="threshold_lam"),
+        ),
+        Mistake(
+            "no shrinkage",
+            "Each gradient step is followed by the soft threshold tau_{lam t}: without it, this is plain "
+            "gradient descent on the least-squares error.",
+            functools.partial(_lasso_expected, mistake="no_threshold"),
+        ),
     ),
 )
 
@@ -1043,8 +1351,14 @@ def _sweeps_compare(args: Mapping[str, Any], expected: dict, got: Any, options: 
     if isinstance(got, np.generic) and got.dtype.kind in "iuf" and float(got).is_integer():
         if int(got) == k:
             return Verdict(True)
-        hint = ("a number of sweeps is never negative: where the first error bound R_max / (1 - gamma) is "
-                "already within epsilon, no sweep is needed (k = 0)") if int(got) < 0 else ""
+        hint = (
+            (
+                "a number of sweeps is never negative: where the first error bound R_max / (1 - gamma) is "
+                "already within epsilon, no sweep is needed (k = 0)"
+            )
+            if int(got) < 0
+            else ""
+        )
         return Verdict(False, f"sweeps: expected {k}, got {int(got)}", hint)
     return Verdict(False, f"sweeps should be a whole number of sweeps; got {describe(got)}")
 
@@ -1068,13 +1382,18 @@ SWEEPS = Question(
         Case("gamma 0.5, |R| <= 2, epsilon 0.01", {"gamma": 0.5, "r_max": 2.0, "epsilon": 0.01}),
     ),
     mistakes=(
-        Mistake("one sweep short",
-                "k must be a whole number with gamma^k * R_max / (1 - gamma) <= epsilon: round the logarithm's "
-                "ratio UP (ceil); rounding down leaves the bound above epsilon.",
-                functools.partial(_sweeps_expected, mistake="floor")),
-        Mistake("the horizon 1 / (1 - gamma) forgotten",
-                "From v0 = 0 the first error is ||v0 - v*|| = ||v*||, and |v*(s)| <= R_max (1 + gamma + gamma^2 + "
-                "...) = R_max / (1 - gamma), not R_max.", functools.partial(_sweeps_expected, mistake="no_horizon")),
+        Mistake(
+            "one sweep short",
+            "k must be a whole number with gamma^k * R_max / (1 - gamma) <= epsilon: round the logarithm's "
+            "ratio UP (ceil); rounding down leaves the bound above epsilon.",
+            functools.partial(_sweeps_expected, mistake="floor"),
+        ),
+        Mistake(
+            "the horizon 1 / (1 - gamma) forgotten",
+            "From v0 = 0 the first error is ||v0 - v*|| = ||v*||, and |v*(s)| <= R_max (1 + gamma + gamma^2 + "
+            "...) = R_max / (1 - gamma), not R_max.",
+            functools.partial(_sweeps_expected, mistake="no_horizon"),
+        ),
     ),
 )
 
@@ -1121,22 +1440,43 @@ STOPPING = Question(
         Case("gamma 0.99, tol 1e-6", {"gamma": 0.99, "tol": 1e-6}),
     ),
     mistakes=(
-        Mistake("the bound of v_k",
-                "||v_{k+1} - v*|| <= gamma ||v_k - v*|| <= gamma (||v_{k+1} - v_k|| + ||v_{k+1} - v*||), so "
-                "||v_{k+1} - v*|| <= gamma / (1 - gamma) ||v_{k+1} - v_k||: the new iterate gains a factor gamma "
-                "over the bound of v_k.", functools.partial(_stopping_expected, mistake="v_k")),
-        Mistake("the ratio inverted",
-                "Solve gamma / (1 - gamma) * delta <= tol for delta: delta = tol * (1 - gamma) / gamma.",
-                functools.partial(_stopping_expected, mistake="inverted")),
-        Mistake("stopping at tol itself",
-                "A change below tol guarantees only ||v_{k+1} - v*|| <= tol * gamma / (1 - gamma): ten times tol "
-                "for gamma = 0.9.", functools.partial(_stopping_expected, mistake="tol")),
+        Mistake(
+            "the bound of v_k",
+            "||v_{k+1} - v*|| <= gamma ||v_k - v*|| <= gamma (||v_{k+1} - v_k|| + ||v_{k+1} - v*||), so "
+            "||v_{k+1} - v*|| <= gamma / (1 - gamma) ||v_{k+1} - v_k||: the new iterate gains a factor gamma "
+            "over the bound of v_k.",
+            functools.partial(_stopping_expected, mistake="v_k"),
+        ),
+        Mistake(
+            "the ratio inverted",
+            "Solve gamma / (1 - gamma) * delta <= tol for delta: delta = tol * (1 - gamma) / gamma.",
+            functools.partial(_stopping_expected, mistake="inverted"),
+        ),
+        Mistake(
+            "stopping at tol itself",
+            "A change below tol guarantees only ||v_{k+1} - v*|| <= tol * gamma / (1 - gamma): ten times tol "
+            "for gamma = 0.9.",
+            functools.partial(_stopping_expected, mistake="tol"),
+        ),
     ),
 )
 
 CONTRACTION = choice_question("hw3.contraction", "What the contraction gives", "answer_contraction", "abcd")
 
 
-QUESTIONS = (TD_UPDATE, TD_PREDICTION, EPSILON_GREEDY, Q_UPDATE, Q_LEARNING, COVERAGE_FEATURES, LEAST_SQUARES, RIDGE,
-             SOFT_THRESHOLD, LASSO_ISTA, SWEEPS, STOPPING, CONTRACTION)
+QUESTIONS = (
+    TD_UPDATE,
+    TD_PREDICTION,
+    EPSILON_GREEDY,
+    Q_UPDATE,
+    Q_LEARNING,
+    COVERAGE_FEATURES,
+    LEAST_SQUARES,
+    RIDGE,
+    SOFT_THRESHOLD,
+    LASSO_ISTA,
+    SWEEPS,
+    STOPPING,
+    CONTRACTION,
+)
 register(*QUESTIONS)

@@ -76,8 +76,12 @@ BEGIN_HIDDEN = "### BEGIN HIDDEN TESTS"
 END_HIDDEN = "### END HIDDEN TESTS"
 HINT = "### HINT:"
 STUB = "### STUB:"
-MARKERS = {BEGIN_SOLUTION: ("solution", "begin"), END_SOLUTION: ("solution", "end"),
-           BEGIN_HIDDEN: ("hidden", "begin"), END_HIDDEN: ("hidden", "end")}
+MARKERS = {
+    BEGIN_SOLUTION: ("solution", "begin"),
+    END_SOLUTION: ("solution", "end"),
+    BEGIN_HIDDEN: ("hidden", "begin"),
+    END_HIDDEN: ("hidden", "end"),
+}
 ANSWER_HERE = "YOUR ANSWER HERE"
 
 KINDS = {"code": ("setup", "demo", "solution", "check"), "markdown": ("written",)}
@@ -175,16 +179,15 @@ def find_regions(lines: list[str], fail) -> list[Region]:
         text = line.strip()
         marker = MARKERS.get(text)
         if marker is None and _NEAR_MISS.match(line):
-            fail(i, f"{text!r} looks like a marker but is not exactly one of "
-                    f"{', '.join(repr(m) for m in MARKERS)}")
+            fail(i, f"{text!r} looks like a marker but is not exactly one of {', '.join(repr(m) for m in MARKERS)}")
         if marker is None:
             if text.startswith(HINT) or text.startswith(STUB):
                 if open_kind != "solution":
                     fail(i, f"{text.split(':')[0]}: lines belong inside a {BEGIN_SOLUTION} region")
                 if text.startswith(HINT):
-                    hint = text[len(HINT):].strip()
+                    hint = text[len(HINT) :].strip()
                 else:
-                    stub = (stub or []) + [text[len(STUB):].strip()]
+                    stub = (stub or []) + [text[len(STUB) :].strip()]
             elif _NEAR_DIRECTIVE.match(line):
                 fail(i, f"{text!r} looks like a directive but is not exactly '{HINT} ...' or '{STUB} ...'")
             continue
@@ -209,7 +212,7 @@ def _strip(lines: list[str], regions: list[Region], replace) -> str:
     out: list[str] = []
     position = 0
     for region in regions:
-        out.extend(lines[position:region.begin])
+        out.extend(lines[position : region.begin])
         out.extend(replace(region))
         position = region.end + 1
     out.extend(lines[position:])
@@ -226,8 +229,9 @@ def _code_stub(region: Region, default_hint: str | None) -> list[str]:
     one_line = region.indent + f"raise NotImplementedError({json.dumps(hint, ensure_ascii=False)})"
     if len(one_line) <= 100:
         return lines + [one_line]
-    chunks = textwrap.wrap(hint, 96 - len(region.indent), break_long_words=False, break_on_hyphens=False,
-                           drop_whitespace=False)
+    chunks = textwrap.wrap(
+        hint, 96 - len(region.indent), break_long_words=False, break_on_hyphens=False, drop_whitespace=False
+    )
     lines.append(region.indent + "raise NotImplementedError(")
     lines += [region.indent + "    " + json.dumps(chunk, ensure_ascii=False) for chunk in chunks]
     return lines + [region.indent + ")"]
@@ -247,16 +251,30 @@ def _literal(node: ast.AST, fail) -> Any:
 
     if isinstance(node, ast.Constant):
         return node.value
-    if isinstance(node, ast.UnaryOp) and isinstance(node.op, (ast.USub, ast.UAdd)) \
-            and isinstance(node.operand, ast.Constant) and isinstance(node.operand.value, (int, float)):
+    if (
+        isinstance(node, ast.UnaryOp)
+        and isinstance(node.op, (ast.USub, ast.UAdd))
+        and isinstance(node.operand, ast.Constant)
+        and isinstance(node.operand.value, (int, float))
+    ):
         return -node.operand.value if isinstance(node.op, ast.USub) else node.operand.value
     if isinstance(node, (ast.List, ast.Tuple)):
         return [_literal(x, fail) for x in node.elts]
-    if isinstance(node, ast.BinOp) and isinstance(node.op, ast.Mult) and isinstance(node.left, ast.List) \
-            and isinstance(node.right, ast.Constant) and type(node.right.value) is int:
+    if (
+        isinstance(node, ast.BinOp)
+        and isinstance(node.op, ast.Mult)
+        and isinstance(node.left, ast.List)
+        and isinstance(node.right, ast.Constant)
+        and type(node.right.value) is int
+    ):
         return _literal(node.left, fail) * node.right.value  # [0] * 11
-    if isinstance(node, ast.Call) and isinstance(node.func, ast.Name) and node.func.id == "range" \
-            and not node.keywords and 1 <= len(node.args) <= 3:
+    if (
+        isinstance(node, ast.Call)
+        and isinstance(node.func, ast.Name)
+        and node.func.id == "range"
+        and not node.keywords
+        and 1 <= len(node.args) <= 3
+    ):
         bounds = [_literal(a, fail) for a in node.args]
         if not all(type(b) is int for b in bounds):
             fail(node, "range(...) in hidden cases takes integer literals")
@@ -279,14 +297,22 @@ def _literal(node: ast.AST, fail) -> Any:
             return Case(*args, **kwargs)
         except (TypeError, ValueError) as err:
             fail(node, f"{node.func.id}(...): {err}")
-    fail(node, f"hidden cases must be literal data (numbers, strings, lists, dicts, range(...), Case(...), make(...)); "
-               f"found {ast.unparse(node)[:60]!r}")
+    fail(
+        node,
+        f"hidden cases must be literal data (numbers, strings, lists, dicts, range(...), Case(...), make(...)); "
+        f"found {ast.unparse(node)[:60]!r}",
+    )
 
 
 def _call(tree: ast.Module, name: str) -> list[ast.Call]:
-    return [n.value for n in tree.body
-            if isinstance(n, ast.Expr) and isinstance(n.value, ast.Call)
-            and isinstance(n.value.func, ast.Name) and n.value.func.id == name]
+    return [
+        n.value
+        for n in tree.body
+        if isinstance(n, ast.Expr)
+        and isinstance(n.value, ast.Call)
+        and isinstance(n.value.func, ast.Name)
+        and n.value.func.id == name
+    ]
 
 
 # ----------------------------------------------------------------------
@@ -331,12 +357,18 @@ def parse_source(nb: Any, path: str) -> SourceNotebook:
         lines = _lines(cell.get("source", ""))
         if meta is None:
             if cell_type == "code":
-                fail(None, 'every code cell of a source notebook needs metadata {"rlcourse": {"id": ..., '
-                           '"kind": "setup" | "demo" | "solution" | "check"}}')
+                fail(
+                    None,
+                    'every code cell of a source notebook needs metadata {"rlcourse": {"id": ..., '
+                    '"kind": "setup" | "demo" | "solution" | "check"}}',
+                )
             for i, line in enumerate(lines):
                 if MARKERS.get(line.strip()) or _NEAR_MISS.match(line):
-                    fail(i, f"{line.strip()!r} in a {cell_type} cell without rlcourse metadata: "
-                            "only solution, check and written cells have markers")
+                    fail(
+                        i,
+                        f"{line.strip()!r} in a {cell_type} cell without rlcourse metadata: "
+                        "only solution, check and written cells have markers",
+                    )
             cells.append(SourceCell(index, cell, None, None))
             continue
         if not isinstance(meta, Mapping):
@@ -344,8 +376,11 @@ def parse_source(nb: Any, path: str) -> SourceNotebook:
         kind = meta.get("kind")
         if cell_type not in KINDS or kind not in KINDS[cell_type]:
             allowed = KINDS.get(cell_type, ())
-            fail(None, f"a {cell_type} cell cannot have kind {kind!r}; "
-                       + (f"allowed: {', '.join(allowed)}" if allowed else "only code and markdown cells are graded"))
+            fail(
+                None,
+                f"a {cell_type} cell cannot have kind {kind!r}; "
+                + (f"allowed: {', '.join(allowed)}" if allowed else "only code and markdown cells are graded"),
+            )
         if not isinstance(cell_id, str) or not re.fullmatch(r"[A-Za-z0-9_.\-]+", cell_id):
             fail(None, f"the id must be a non-empty string of letters, digits, '.', '_' and '-'; got {cell_id!r}")
         if cell_id in seen:
@@ -363,8 +398,7 @@ def parse_source(nb: Any, path: str) -> SourceNotebook:
                 fail(region.begin, f"{marker} in a {kind} cell: only {where} cells have these regions")
         if kind in ("solution", "written") and not any(r.kind == "solution" for r in regions):
             fail(None, f"a {kind} cell needs a {BEGIN_SOLUTION} ... {END_SOLUTION} region")
-        source_cell = SourceCell(index, cell, cell_id, kind, None if points is None else float(points),
-                                 regions=regions)
+        source_cell = SourceCell(index, cell, cell_id, kind, None if points is None else float(points), regions=regions)
 
         if kind == "solution":
             solutions.add(cell_id)
@@ -382,8 +416,11 @@ def parse_source(nb: Any, path: str) -> SourceNotebook:
                 shown += " " + _normal("".join(cells[-1].cell.get("source", "")))
             for item in rubric:
                 if _normal(item) not in shown:
-                    fail(None, f"rubric item {item!r} is not shown to students: write it in this cell "
-                               "(outside the solution region) or in the markdown cell just before it")
+                    fail(
+                        None,
+                        f"rubric item {item!r} is not shown to students: write it in this cell "
+                        "(outside the solution region) or in the markdown cell just before it",
+                    )
         if kind == "check":
             if points is None:
                 fail(None, "a check cell needs points (the question's public + hidden points)")
@@ -411,11 +448,19 @@ def _parse_check(cell: SourceCell, lines: list[str], path: str, questions: dict,
         fail((err.lineno or 1) - 1, f"syntax error: {err.msg}")
     calls = _call(tree, "check")
     if len(calls) != 1:
-        fail(None, f'a check cell calls check("<question id>", <function>) exactly once (outside hidden '
-                   f"regions); found {len(calls)} calls")
+        fail(
+            None,
+            f'a check cell calls check("<question id>", <function>) exactly once (outside hidden '
+            f"regions); found {len(calls)} calls",
+        )
     call = calls[0]
-    if len(call.args) != 2 or call.keywords or not isinstance(call.args[0], ast.Constant) \
-            or not isinstance(call.args[0].value, str) or not isinstance(call.args[1], ast.Name):
+    if (
+        len(call.args) != 2
+        or call.keywords
+        or not isinstance(call.args[0], ast.Constant)
+        or not isinstance(call.args[0].value, str)
+        or not isinstance(call.args[1], ast.Name)
+    ):
         fail(call.lineno - 1, 'write the check as check("<question id>", <name of the function or variable>)')
     qid, function = call.args[0].value, call.args[1].id
     try:
@@ -423,8 +468,9 @@ def _parse_check(cell: SourceCell, lines: list[str], path: str, questions: dict,
     except KeyError as err:
         fail(call.lineno - 1, str(err).strip('"'))
     if function != question.function:
-        fail(call.lineno - 1, f"{qid} checks {question.function!r} (see rlcourse.grading); "
-                              f"this cell passes {function!r}")
+        fail(
+            call.lineno - 1, f"{qid} checks {question.function!r} (see rlcourse.grading); this cell passes {function!r}"
+        )
     if qid in questions:
         fail(call.lineno - 1, f"{qid} is already checked by cell {questions[qid].check!r}")
     if qid not in solutions:
@@ -432,7 +478,7 @@ def _parse_check(cell: SourceCell, lines: list[str], path: str, questions: dict,
 
     hidden = []
     for region in cell.regions:
-        body = lines[region.begin + 1:region.end]
+        body = lines[region.begin + 1 : region.end]
         indent = min((len(x) - len(x.lstrip()) for x in body if x.strip()), default=0)
         text = "\n".join(x[indent:] for x in body)
 
@@ -448,9 +494,17 @@ def _parse_check(cell: SourceCell, lines: list[str], path: str, questions: dict,
         if len(calls) != 1 or len(others) != 1:
             fail(region.begin, 'a hidden-test region holds one call hidden_cases("<question id>", <function>, [...])')
         call = calls[0]
-        if len(call.args) != 3 or call.keywords or not isinstance(call.args[0], ast.Constant) \
-                or call.args[0].value != qid or not isinstance(call.args[1], ast.Name) or call.args[1].id != function:
-            fail_at(call, f'write hidden_cases("{qid}", {function}, [Case(...), ...]) for the question this cell checks')
+        if (
+            len(call.args) != 3
+            or call.keywords
+            or not isinstance(call.args[0], ast.Constant)
+            or call.args[0].value != qid
+            or not isinstance(call.args[1], ast.Name)
+            or call.args[1].id != function
+        ):
+            fail_at(
+                call, f'write hidden_cases("{qid}", {function}, [Case(...), ...]) for the question this cell checks'
+            )
         cases = _literal(call.args[2], fail_at)
         if not isinstance(cases, list) or not all(type(c).__name__ == "Case" for c in cases):
             fail_at(call.args[2], "the third argument of hidden_cases is a list of Case(...)")
@@ -460,19 +514,28 @@ def _parse_check(cell: SourceCell, lines: list[str], path: str, questions: dict,
         for case in hidden:
             answer = case.options.get("answer")
             if not isinstance(answer, str) or answer not in question.choices:
-                fail(None, f"{qid} is multiple choice: its hidden case {case.name!r} must give the right letter, "
-                           f"options={{'answer': ...}} with one of {letters}; got {answer!r}")
+                fail(
+                    None,
+                    f"{qid} is multiple choice: its hidden case {case.name!r} must give the right letter, "
+                    f"options={{'answer': ...}} with one of {letters}; got {answer!r}",
+                )
         if not hidden:
-            fail(None, f"{qid} is multiple choice: a hidden case must give the right letter "
-                       "(Case('the right letter', {}, points=1, options={'answer': ...}))")
+            fail(
+                None,
+                f"{qid} is multiple choice: a hidden case must give the right letter "
+                "(Case('the right letter', {}, points=1, options={'answer': ...}))",
+            )
     names = [c.name for c in question.cases] + [c.name for c in hidden]
     duplicates = sorted({n for n in names if names.count(n) > 1})
     if duplicates:
         fail(None, f"case names must be unique within {qid}; repeated: {duplicates}")
     public, secret = question.public_points, float(sum(c.points for c in hidden))
     if abs(public + secret - cell.points) > 1e-9:
-        fail(None, f"points is {cell.points:g}, but the cases of {qid} are worth {public:g} public + "
-                   f"{secret:g} hidden = {public + secret:g}")
+        fail(
+            None,
+            f"points is {cell.points:g}, but the cases of {qid} are worth {public:g} public + "
+            f"{secret:g} hidden = {public + secret:g}",
+        )
     cell.question, cell.function = qid, function
     questions[qid] = QuestionCells(qid, qid, cell.id, function, cell.points, hidden)
 
@@ -486,8 +549,11 @@ def student_source(cell: SourceCell) -> str:
     """The source of a cell as students get it (solutions stubbed, hidden tests removed)."""
     lines = _lines(cell.cell.get("source", ""))
     if not cell.regions:
-        return "".join(cell.cell.get("source", "")) if isinstance(cell.cell.get("source"), list) \
+        return (
+            "".join(cell.cell.get("source", ""))
+            if isinstance(cell.cell.get("source"), list)
             else str(cell.cell.get("source", ""))
+        )
     if cell.kind == "written":
         return _trim(_strip(lines, cell.regions, lambda r: [ANSWER_HERE]))
     default_hint = cell.cell.get("metadata", {}).get("rlcourse", {}).get("hint")

@@ -148,14 +148,18 @@ class Question:
 
     def __post_init__(self) -> None:
         if self.choices and any("answer" in case.options for case in self.cases):
-            raise ValueError(f"{self.id}: the answer of a multiple-choice question belongs in a hidden case of the "
-                             "source notebook, not in the package")
+            raise ValueError(
+                f"{self.id}: the answer of a multiple-choice question belongs in a hidden case of the "
+                "source notebook, not in the package"
+            )
         if self.seed_type not in ("int", "generator"):
             raise ValueError(f"{self.id}: seed_type must be 'int' or 'generator'; got {self.seed_type!r}")
         if "." not in self.id:
             raise ValueError(f"question id {self.id!r} must look like '<assignment>.<name>'")
         if any(case.hidden for case in self.cases):
-            raise ValueError(f"{self.id}: the package holds public cases only; hidden ones belong in the source notebook")
+            raise ValueError(
+                f"{self.id}: the package holds public cases only; hidden ones belong in the source notebook"
+            )
         names = [case.name for case in self.cases]
         if len(set(names)) != len(names):
             raise ValueError(f"{self.id}: case names must be unique; got {names}")
@@ -208,9 +212,17 @@ def choice_question(id: str, title: str, function: str, choices: Sequence[str]) 
         return choice_equal(answer or "", got, choices=choices, format_only=answer is None, name=function)
 
     letters = ", ".join(repr(c) for c in choices)
-    return Question(id=id, title=title, function=function, returns=("answer",), kind="value",
-                    expected=lambda: {}, compare=compare, choices=choices,
-                    cases=(Case(f"the answer is one of {letters}", {}, points=0),))
+    return Question(
+        id=id,
+        title=title,
+        function=function,
+        returns=("answer",),
+        kind="value",
+        expected=lambda: {},
+        compare=compare,
+        choices=choices,
+        cases=(Case(f"the answer is one of {letters}", {}, points=0),),
+    )
 
 
 _BANK: dict[str, Question] = {}
@@ -258,8 +270,9 @@ def get_question(question_id: str) -> Question:
 # Judging one case
 # ----------------------------------------------------------------------
 
-CaseStatus = Literal["passed", "failed", "not_attempted", "error", "reference", "missing", "did_not_run", "timeout",
-                     "unwatched"]
+CaseStatus = Literal[
+    "passed", "failed", "not_attempted", "error", "reference", "missing", "did_not_run", "timeout", "unwatched"
+]
 
 
 @dataclass(frozen=True)
@@ -341,11 +354,11 @@ def evaluate_case(question: Question, case: Case, record: Mapping[str, Any] | No
     one's until :func:`settle_hints` looks at all the cases of the question.
     """
 
-    def result(status: CaseStatus, message: str = "", hint: str = "", points: float = 0.0,
-               mistakes: tuple[str, ...] = ()) -> CaseResult:
+    def result(
+        status: CaseStatus, message: str = "", hint: str = "", points: float = 0.0, mistakes: tuple[str, ...] = ()
+    ) -> CaseResult:
         seconds = record.get("seconds") if record else None
-        return CaseResult(case.name, case.hidden, points, float(case.points), status, message, hint, seconds,
-                          mistakes)
+        return CaseResult(case.name, case.hidden, points, float(case.points), status, message, hint, seconds, mistakes)
 
     if record is None:
         return result("did_not_run", "this case did not run")
@@ -361,13 +374,19 @@ def evaluate_case(question: Question, case: Case, record: Mapping[str, Any] | No
         why = f"{who} is None" if question.kind == "value" else f"{who} raises NotImplementedError"
         return result("not_attempted", f"not attempted yet: {why}")
     if status == "timeout":
-        return result("timeout", f"this case did not finish within {record.get('limit', '?'):g} s: it was stopped",
-                      question.timeout_hint or "is there a loop that never stops (or one that stops only when "
-                                               "the numbers converge, and they do not)?")
+        return result(
+            "timeout",
+            f"this case did not finish within {record.get('limit', '?'):g} s: it was stopped",
+            question.timeout_hint
+            or "is there a loop that never stops (or one that stops only when the numbers converge, and they do not)?",
+        )
     if status == "unwatched":
         escaped = "; ".join(record.get("escaped", [])[:2])
-        return result("unwatched", f"{who} {escaped} while it ran: the grader cannot watch what runs there, so "
-                                   "this case is not scored", "compute the answer in the function itself")
+        return result(
+            "unwatched",
+            f"{who} {escaped} while it ran: the grader cannot watch what runs there, so this case is not scored",
+            "compute the answer in the function itself",
+        )
     if status == "error":
         err = record["error"]
         message = f"{who} raised {err['type']}: {err['message']}".rstrip(": ")
@@ -393,8 +412,10 @@ def evaluate_case(question: Question, case: Case, record: Mapping[str, Any] | No
     elif verdict.hint:
         hint = verdict.hint
     elif question.kind == "function" and _returned_none(got):
-        hint = (f"{who} returned None: a function gives its answer with `return`; printing it, or leaving out "
-                "the return statement, gives None")
+        hint = (
+            f"{who} returned None: a function gives its answer with `return`; printing it, or leaving out "
+            "the return statement, gives None"
+        )
     else:
         hint = ""
     return result("failed", verdict.message, hint, mistakes=tuple(m.name for m in matched))
@@ -462,15 +483,26 @@ def _error_hint(err: Mapping[str, Any], question: Question | None = None, case: 
         unexpected = re.search(r"got an unexpected keyword argument '(\w+)'", message)
         missing = re.search(r"missing \d+ required (?:keyword-only |positional )?arguments?: (.+)$", message)
         if unexpected or missing:
-            what = (f"there is no parameter {unexpected.group(1)!r} in yours" if unexpected
-                    else f"yours also needs {missing.group(1)}, which they do not pass")
-            return (f"the tests call your function by keyword, as {_call(question, case)}: {what}. Keep the "
-                    "parameter names (and order) of the function you were given")
+            what = (
+                f"there is no parameter {unexpected.group(1)!r} in yours"
+                if unexpected
+                else f"yours also needs {missing.group(1)}, which they do not pass"
+            )
+            return (
+                f"the tests call your function by keyword, as {_call(question, case)}: {what}. Keep the "
+                "parameter names (and order) of the function you were given"
+            )
     return ""
 
 
-def run_cases(question: Question, answer: Any, cases: Sequence[Case], *, time_limit: float | None = None,
-              on_result: Callable[[CaseResult], None] | None = None) -> list[CaseResult]:
+def run_cases(
+    question: Question,
+    answer: Any,
+    cases: Sequence[Case],
+    *,
+    time_limit: float | None = None,
+    on_result: Callable[[CaseResult], None] | None = None,
+) -> list[CaseResult]:
     """Call ``answer`` on ``cases`` here and judge each, as the grader would.
 
     ``time_limit``: seconds per case (in the main thread); a case that runs

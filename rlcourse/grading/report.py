@@ -59,8 +59,9 @@ __all__ = ["build", "failed", "gradescope", "summary_line", "verify", "write_gra
 TAIL = ["score", "max_score", "written_points", "flags", "sandbox", "report_sha256", "results_sha256"]
 
 
-def auto_question(question: Question, cells: Any, results: Sequence[CaseResult], solution_runs: Sequence[Any],
-                  harness_run: Any = None) -> dict:
+def auto_question(
+    question: Question, cells: Any, results: Sequence[CaseResult], solution_runs: Sequence[Any], harness_run: Any = None
+) -> dict:
     """The report of one automatically graded question."""
     from rlcourse.grading.check import format_results
 
@@ -114,11 +115,23 @@ def written_question(cell: Any, answer: str) -> dict:
     }
 
 
-def build(base: dict, assignment: str, questions: list[dict], flags: list[str], notes: list[str],
-          errors: list[str], cells: list[dict], seconds: float) -> dict:
+def build(
+    base: dict,
+    assignment: str,
+    questions: list[dict],
+    flags: list[str],
+    notes: list[str],
+    errors: list[str],
+    cells: list[dict],
+    seconds: float,
+) -> dict:
     auto = [q for q in questions if q["kind"] == "auto"]
-    all_flags = list(flags) + [f"{q['id']}: {flag}" for q in questions for flag in q["flags"]
-                               if not (q["kind"] == "written" and flag == "no written answer")]
+    all_flags = list(flags) + [
+        f"{q['id']}: {flag}"
+        for q in questions
+        for flag in q["flags"]
+        if not (q["kind"] == "written" and flag == "no written answer")
+    ]
     return {
         **base,
         "assignment": assignment,
@@ -137,10 +150,21 @@ def build(base: dict, assignment: str, questions: list[dict], flags: list[str], 
 
 def failed(base: dict, message: str) -> dict:
     """The report of a submission that could not be graded at all."""
-    return {"sandbox": None, **base, "assignment": None, "status": "failed", "score": 0.0, "max_score": 0.0,
-            "written_points": 0.0,
-            "questions": [], "flags": [message], "notes": [], "errors": [message], "cells": [],
-            "timings": {"seconds": 0.0}}
+    return {
+        "sandbox": None,
+        **base,
+        "assignment": None,
+        "status": "failed",
+        "score": 0.0,
+        "max_score": 0.0,
+        "written_points": 0.0,
+        "questions": [],
+        "flags": [message],
+        "notes": [],
+        "errors": [message],
+        "cells": [],
+        "timings": {"seconds": 0.0},
+    }
 
 
 def gradescope(report: dict) -> dict:
@@ -149,16 +173,31 @@ def gradescope(report: dict) -> dict:
     for q in report["questions"]:
         if q["kind"] == "written":
             rubric = "\n".join(f"- {item}" for item in q["rubric"])
-            tests.append({"name": f"{q['id']} (written, {format_points(q['max_points'])} points, graded by hand)",
-                          "score": 0.0, "max_score": 0.0, "output": f"Graded by hand. Rubric:\n{rubric}",
-                          "visibility": "visible"})
+            tests.append(
+                {
+                    "name": f"{q['id']} (written, {format_points(q['max_points'])} points, graded by hand)",
+                    "score": 0.0,
+                    "max_score": 0.0,
+                    "output": f"Graded by hand. Rubric:\n{rubric}",
+                    "visibility": "visible",
+                }
+            )
             continue
         for case in q["cases"]:
-            output = "passed" if case["passed"] else "\n".join(x for x in (case["message"], case["hint"] and
-                                                                       "hint: " + case["hint"]) if x)
-            tests.append({"name": f"{q['id']}: {case['name']}", "score": case["points"],
-                          "max_score": case["max_points"], "output": output,
-                          "visibility": "visible" if case["visibility"] == "public" else "after_published"})
+            output = (
+                "passed"
+                if case["passed"]
+                else "\n".join(x for x in (case["message"], case["hint"] and "hint: " + case["hint"]) if x)
+            )
+            tests.append(
+                {
+                    "name": f"{q['id']}: {case['name']}",
+                    "score": case["points"],
+                    "max_score": case["max_points"],
+                    "output": output,
+                    "visibility": "visible" if case["visibility"] == "public" else "after_published",
+                }
+            )
     lines = [summary_line(report)]
     lines += [f"flag: {f}" for f in report["flags"]]
     return {"score": report["score"], "output": "\n".join(lines), "stdout_visibility": "hidden", "tests": tests}
@@ -168,8 +207,10 @@ def summary_line(report: dict) -> str:
     """One line per submission, for the terminal and Gradescope."""
     if report["status"] == "failed":
         return f"{report['submission']}: not graded: {report['errors'][0]}"
-    line = (f"{report['submission']} ({report['assignment']}): {format_points(report['score'])}/"
-            f"{format_points(report['max_score'])} automatic points")
+    line = (
+        f"{report['submission']} ({report['assignment']}): {format_points(report['score'])}/"
+        f"{format_points(report['max_score'])} automatic points"
+    )
     if report["written_points"]:
         line += f", {format_points(report['written_points'])} more graded by hand"
     if report["flags"]:
@@ -186,17 +227,23 @@ def stored_copy(nb: Any, roles: Sequence[Any], output_limit: int) -> Any:
     nb = copy.deepcopy(nb)
     for cell, role in zip(nb.cells, roles):
         if role.role == "harness":
-            cell.source = (f"# rlcourse grader: the tests of {role.question} ran here "
-                           "(injected harness; see report.json for the results)")
+            cell.source = (
+                f"# rlcourse grader: the tests of {role.question} ran here "
+                "(injected harness; see report.json for the results)"
+            )
         if cell.cell_type != "code":
             continue
         kept, used = [], 0
         for out in cell.outputs:
             size = len(json.dumps(out))
             if used + size > output_limit:
-                kept.append(nbformat.v4.new_output(
-                    "stream", name="stderr",
-                    text=f"[rlcourse grader: further output not stored ({output_limit} characters kept)]\n"))
+                kept.append(
+                    nbformat.v4.new_output(
+                        "stream",
+                        name="stderr",
+                        text=f"[rlcourse grader: further output not stored ({output_limit} characters kept)]\n",
+                    )
+                )
                 break
             kept.append(out)
             used += size
@@ -238,8 +285,10 @@ def write_submission(folder: Path, report: dict, stored: Any) -> dict[str, str]:
             report["errors"].append(f"the executed copy could not be stored ({type(err).__name__}: {err})")
     else:
         (folder / "graded.ipynb").unlink(missing_ok=True)  # not a copy of an earlier run
-    return {"report": _atomic_write(folder / "report.json", _json_bytes(report)),
-            "results": _atomic_write(folder / "results.json", _json_bytes(gradescope(report)))}
+    return {
+        "report": _atomic_write(folder / "report.json", _json_bytes(report)),
+        "results": _atomic_write(folder / "results.json", _json_bytes(gradescope(report))),
+    }
 
 
 def _gradebook_rows(reports: Sequence[dict], digests: Sequence[dict[str, str]]) -> tuple[list[str], list[list[str]]]:
@@ -251,11 +300,22 @@ def _gradebook_rows(reports: Sequence[dict], digests: Sequence[dict[str, str]]) 
     rows = []
     for report, digest in zip(reports, digests):
         points = {q["id"]: "" if q["kind"] == "written" else format_points(q["points"]) for q in report["questions"]}
-        rows.append([report["submission"], report["file"], report["assignment"] or "", report["status"],
-                     *[points.get(c, "") for c in columns], format_points(report["score"]),
-                     format_points(report["max_score"]), format_points(report["written_points"]),
-                     "; ".join(report["flags"]), report.get("sandbox") or "", digest.get("report", ""),
-                     digest.get("results", "")])
+        rows.append(
+            [
+                report["submission"],
+                report["file"],
+                report["assignment"] or "",
+                report["status"],
+                *[points.get(c, "") for c in columns],
+                format_points(report["score"]),
+                format_points(report["max_score"]),
+                format_points(report["written_points"]),
+                "; ".join(report["flags"]),
+                report.get("sandbox") or "",
+                digest.get("report", ""),
+                digest.get("results", ""),
+            ]
+        )
     return ["submission", "file", "assignment", "status", *columns, *TAIL], rows
 
 
@@ -303,8 +363,11 @@ def verify(out_dir: Path, digest: str | None = None) -> list[str]:
             continue
         expected = _gradebook_rows([report], [{"report": row["report_sha256"], "results": row["results_sha256"]}])
         said = dict(zip(expected[0], expected[1][0]))
-        differ = [k for k in ("status", "score", "max_score", "flags", *[c for c in said if "." in c])
-                  if k in row and row[k] != said.get(k, "")]
+        differ = [
+            k
+            for k in ("status", "score", "max_score", "flags", *[c for c in said if "." in c])
+            if k in row and row[k] != said.get(k, "")
+        ]
         if differ:
             problems.append(f"{name}: the gradebook's row does not match report.json ({', '.join(differ)})")
     return problems

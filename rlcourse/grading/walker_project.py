@@ -55,8 +55,8 @@ from typing import Any
 
 import numpy as np
 
-from rlcourse.grading.compare import Mismatch, Verdict, as_array, describe, num, num_pair, unpack
 from rlcourse.grading._cases import Case, make
+from rlcourse.grading.compare import Mismatch, Verdict, as_array, describe, num, num_pair, unpack
 from rlcourse.grading.questions import Mistake, Question, register
 
 __all__ = ["QUESTIONS", "classify_walks"]
@@ -65,11 +65,19 @@ __all__ = ["QUESTIONS", "classify_walks"]
 EPS = 1e-9
 
 _KINEMATICS = ("rlcourse.envs.walker.forward_kinematics", "rlcourse.envs.walker.base_change")
-_TESTS = ("rlcourse.envs.walker.is_illegal", "rlcourse.envs.walker.can_change_base",
-          "rlcourse.envs.walker.shaping_reward", "rlcourse.envs.walker.new_base_reward")
-_ENVIRONMENT = ("rlcourse.envs.walker.SimpleWalker.step", "rlcourse.envs.walker.SimpleWalker.reset",
-                "rlcourse.walker_study.walker_tables", "rlcourse.walker_study.greedy_walk",
-                "rlcourse.walker_study.learn_walker")
+_TESTS = (
+    "rlcourse.envs.walker.is_illegal",
+    "rlcourse.envs.walker.can_change_base",
+    "rlcourse.envs.walker.shaping_reward",
+    "rlcourse.envs.walker.new_base_reward",
+)
+_ENVIRONMENT = (
+    "rlcourse.envs.walker.SimpleWalker.step",
+    "rlcourse.envs.walker.SimpleWalker.reset",
+    "rlcourse.walker_study.walker_tables",
+    "rlcourse.walker_study.greedy_walk",
+    "rlcourse.walker_study.learn_walker",
+)
 
 
 # ----------------------------------------------------------------------
@@ -77,8 +85,17 @@ _ENVIRONMENT = ("rlcourse.envs.walker.SimpleWalker.step", "rlcourse.envs.walker.
 # ----------------------------------------------------------------------
 
 
-def _pose_outcome(theta1: float, theta2: float, *, head: bool = True, ground: bool = True, above: bool = True,
-                  exact_contact: bool = False, at_least_one: bool = False, ahead: bool = True) -> str:
+def _pose_outcome(
+    theta1: float,
+    theta2: float,
+    *,
+    head: bool = True,
+    ground: bool = True,
+    above: bool = True,
+    exact_contact: bool = False,
+    at_least_one: bool = False,
+    ahead: bool = True,
+) -> str:
     """``"error"``, ``"newbase"`` or ``"other"`` for the pose a move arrives at, under the text's tests."""
     from rlcourse.envs.walker import forward_kinematics
 
@@ -127,11 +144,27 @@ def _eq13(theta1, theta2, *, distance: str = "text", new_base: float = 1000.0, *
     return {"r": r}
 
 
-def _simulate(actions, *, first_time: bool = True, reset_record: bool = False, relative: bool = False,
-              step_rule: bool = False, keep_illegal: bool = False, at_least: bool = False) -> np.ndarray:
+def _simulate(
+    actions,
+    *,
+    first_time: bool = True,
+    reset_record: bool = False,
+    relative: bool = False,
+    step_rule: bool = False,
+    keep_illegal: bool = False,
+    at_least: bool = False,
+) -> np.ndarray:
     """The rewards of an episode under the text's rules and (13), with the first-time fix or a mistaken one."""
-    from rlcourse.envs.walker import (ACTIONS, START_ANGLES, START_BASE_X, base_change, can_change_base,
-                                      forward_kinematics, is_illegal, shaping_reward)
+    from rlcourse.envs.walker import (
+        ACTIONS,
+        START_ANGLES,
+        START_BASE_X,
+        base_change,
+        can_change_base,
+        forward_kinematics,
+        is_illegal,
+        shaping_reward,
+    )
 
     t1, t2 = START_ANGLES
     base_x = START_BASE_X
@@ -225,20 +258,29 @@ FORWARD_KINEMATICS = Question(
     reference=("rlcourse.envs.walker.forward_kinematics",),
     forbidden=_TESTS + _ENVIRONMENT,
     mistakes=(
-        Mistake("degrees used as radians",
-                "The angles are in degrees: convert them (np.radians, or np.deg2rad) before np.cos and np.sin.",
-                functools.partial(_fk_expected, mistake="radians")),
-        Mistake("theta2 taken as an absolute angle",
-                "theta2 is measured from link 1, not from the ground: link 2 points at the angle theta1 + theta2, "
-                "so foot = hip + (cos(theta1 + theta2), sin(theta1 + theta2)) (equation (14)).",
-                functools.partial(_fk_expected, mistake="absolute")),
-        Mistake("hip and foot swapped",
-                "Return (hip, foot) in this order: the hip is the end of link 1 (equation (15)), the foot the end of "
-                "link 2 (equation (14)).", functools.partial(_fk_expected, mistake="swapped")),
-        Mistake("foot measured from the hip",
-                "Both positions are in the base frame S1: the foot is the hip plus link 2, "
-                "f = (cos t1 + cos(t1 + t2), sin t1 + sin(t1 + t2)).",
-                functools.partial(_fk_expected, mistake="link")),
+        Mistake(
+            "degrees used as radians",
+            "The angles are in degrees: convert them (np.radians, or np.deg2rad) before np.cos and np.sin.",
+            functools.partial(_fk_expected, mistake="radians"),
+        ),
+        Mistake(
+            "theta2 taken as an absolute angle",
+            "theta2 is measured from link 1, not from the ground: link 2 points at the angle theta1 + theta2, "
+            "so foot = hip + (cos(theta1 + theta2), sin(theta1 + theta2)) (equation (14)).",
+            functools.partial(_fk_expected, mistake="absolute"),
+        ),
+        Mistake(
+            "hip and foot swapped",
+            "Return (hip, foot) in this order: the hip is the end of link 1 (equation (15)), the foot the end of "
+            "link 2 (equation (14)).",
+            functools.partial(_fk_expected, mistake="swapped"),
+        ),
+        Mistake(
+            "foot measured from the hip",
+            "Both positions are in the base frame S1: the foot is the hip plus link 2, "
+            "f = (cos t1 + cos(t1 + t2), sin t1 + sin(t1 + t2)).",
+            functools.partial(_fk_expected, mistake="link"),
+        ),
     ),
 )
 
@@ -289,26 +331,37 @@ BASE_CHANGE = Question(
     expected=_bc_expected,
     compare=_bc_compare,
     cases=(
-        Case("the end pose (45, 270) with the base at sqrt(2): back to the start pose, one step on",
-             {"theta1": 45, "theta2": 270, "base_x": 1.4142135623730951}),
+        Case(
+            "the end pose (45, 270) with the base at sqrt(2): back to the start pose, one step on",
+            {"theta1": 45, "theta2": 270, "base_x": 1.4142135623730951},
+        ),
         Case("the text's first base-change pose (59, 242), base at 0", {"theta1": 59, "theta2": 242, "base_x": 0.0}),
     ),
     reference=("rlcourse.envs.walker.base_change",),
     forbidden=_TESTS + _ENVIRONMENT + ("rlcourse.envs.walker.forward_kinematics",),
     mistakes=(
-        Mistake("angles minus 180 and 360",
-                "The paper's new angles are pi - theta1 and 2 pi - theta2 (180 - theta1 and 360 - theta2 in "
-                "degrees): the angles change sign, they are not shifted.",
-                functools.partial(_bc_expected, mistake="minus")),
-        Mistake("pi and 2 pi exchanged",
-                "theta1_new = pi - theta1 (180 - theta1) and theta2_new = 2 pi - theta2 (360 - theta2), in this "
-                "order.", functools.partial(_bc_expected, mistake="exchanged")),
-        Mistake("new base at the foot's offset",
-                "The new base is where the foot is in the WORLD: b_new = b_old + f, the old base plus the foot's "
-                "position relative to it.", functools.partial(_bc_expected, mistake="offset")),
-        Mistake("new base at the hip",
-                "The foot, not the hip, becomes the new base: b_new = b_old + f.",
-                functools.partial(_bc_expected, mistake="hip")),
+        Mistake(
+            "angles minus 180 and 360",
+            "The paper's new angles are pi - theta1 and 2 pi - theta2 (180 - theta1 and 360 - theta2 in "
+            "degrees): the angles change sign, they are not shifted.",
+            functools.partial(_bc_expected, mistake="minus"),
+        ),
+        Mistake(
+            "pi and 2 pi exchanged",
+            "theta1_new = pi - theta1 (180 - theta1) and theta2_new = 2 pi - theta2 (360 - theta2), in this order.",
+            functools.partial(_bc_expected, mistake="exchanged"),
+        ),
+        Mistake(
+            "new base at the foot's offset",
+            "The new base is where the foot is in the WORLD: b_new = b_old + f, the old base plus the foot's "
+            "position relative to it.",
+            functools.partial(_bc_expected, mistake="offset"),
+        ),
+        Mistake(
+            "new base at the hip",
+            "The foot, not the hip, becomes the new base: b_new = b_old + f.",
+            functools.partial(_bc_expected, mistake="hip"),
+        ),
     ),
 )
 
@@ -331,26 +384,40 @@ def _reward_compare(args: Mapping[str, Any], expected: dict, got: Any, options: 
 
 
 _EQ12_MISTAKES = (
-    Mistake("the head test left out",
-            "Assumption I: the head (hip) must be between base and foot in x, b_x <= h_x <= f_x or b_x >= h_x >= f_x "
-            "(the paper's function h); a pose breaking it is an error, -1.",
-            functools.partial(_eq12, head=False)),
-    Mistake("the ground test left out",
-            "Assumption II: the foot may not go below the ground, f_y < g_y is an error (-1).",
-            functools.partial(_eq12, ground=False)),
-    Mistake("the foot above the head allowed",
-            "Assumption II also keeps the foot below the head: f_y > h_y is an error (-1).",
-            functools.partial(_eq12, above=False)),
-    Mistake("contact tested without a slack",
-            "The foot's height is computed with rounding errors (sin 280 degrees is not exactly -sin 80 degrees in "
-            "floating point): 'touches the ground' means |f_y| <= 1e-9, not f_y == 0.",
-            functools.partial(_eq12, exact_contact=True)),
-    Mistake("distance at least 1",
-            "The text asks for ||f - b|| > 1, strictly more than 1 (with the slack: > 1 + 1e-9); a step of exactly 1 "
-            "does not change the base.", functools.partial(_eq12, at_least_one=True)),
-    Mistake("the foot in front of the base not required",
-            "Assumption III needs the foot in FRONT of the base, f_x > b_x: at the start pose the foot touches the "
-            "ground sqrt(2) behind the base, which is no base change.", functools.partial(_eq12, ahead=False)),
+    Mistake(
+        "the head test left out",
+        "Assumption I: the head (hip) must be between base and foot in x, b_x <= h_x <= f_x or b_x >= h_x >= f_x "
+        "(the paper's function h); a pose breaking it is an error, -1.",
+        functools.partial(_eq12, head=False),
+    ),
+    Mistake(
+        "the ground test left out",
+        "Assumption II: the foot may not go below the ground, f_y < g_y is an error (-1).",
+        functools.partial(_eq12, ground=False),
+    ),
+    Mistake(
+        "the foot above the head allowed",
+        "Assumption II also keeps the foot below the head: f_y > h_y is an error (-1).",
+        functools.partial(_eq12, above=False),
+    ),
+    Mistake(
+        "contact tested without a slack",
+        "The foot's height is computed with rounding errors (sin 280 degrees is not exactly -sin 80 degrees in "
+        "floating point): 'touches the ground' means |f_y| <= 1e-9, not f_y == 0.",
+        functools.partial(_eq12, exact_contact=True),
+    ),
+    Mistake(
+        "distance at least 1",
+        "The text asks for ||f - b|| > 1, strictly more than 1 (with the slack: > 1 + 1e-9); a step of exactly 1 "
+        "does not change the base.",
+        functools.partial(_eq12, at_least_one=True),
+    ),
+    Mistake(
+        "the foot in front of the base not required",
+        "Assumption III needs the foot in FRONT of the base, f_x > b_x: at the start pose the foot touches the "
+        "ground sqrt(2) behind the base, which is no base change.",
+        functools.partial(_eq12, ahead=False),
+    ),
 )
 
 REWARD_EQ12 = Question(
@@ -388,16 +455,24 @@ REWARD_EQ13 = Question(
     reference=("rlcourse.envs.walker.shaping_reward", "rlcourse.envs.walker.new_base_reward"),
     forbidden=_KINEMATICS + _TESTS + _ENVIRONMENT,
     mistakes=(
-        Mistake("the code's distance",
-                "That is the MATLAB listing's distance, 100 / (2 sqrt 2) * ||b* - f||, from the foot to the NEXT base. "
-                "Equation (13) of the text pays 100 / ||b* - b|| * ||f - b||, the foot's distance to the base, with "
-                "||b* - b|| = sqrt(2).", functools.partial(_eq13, distance="code")),
-        Mistake("the factor 100 / ||b* - b|| left out",
-                "Equation (13) scales the distance: 100 / ||b* - b|| * ||f - b|| with ||b* - b|| = sqrt(2), so that "
-                "the start pose pays 100.", functools.partial(_eq13, distance="no_factor")),
-        Mistake("the base change paid 1",
-                "In equation (13) a base change pays 1000 (it was 1 in equation (12)).",
-                functools.partial(_eq13, new_base=1.0)),
+        Mistake(
+            "the code's distance",
+            "That is the MATLAB listing's distance, 100 / (2 sqrt 2) * ||b* - f||, from the foot to the NEXT base. "
+            "Equation (13) of the text pays 100 / ||b* - b|| * ||f - b||, the foot's distance to the base, with "
+            "||b* - b|| = sqrt(2).",
+            functools.partial(_eq13, distance="code"),
+        ),
+        Mistake(
+            "the factor 100 / ||b* - b|| left out",
+            "Equation (13) scales the distance: 100 / ||b* - b|| * ||f - b|| with ||b* - b|| = sqrt(2), so that "
+            "the start pose pays 100.",
+            functools.partial(_eq13, distance="no_factor"),
+        ),
+        Mistake(
+            "the base change paid 1",
+            "In equation (13) a base change pays 1000 (it was 1 in equation (12)).",
+            functools.partial(_eq13, new_base=1.0),
+        ),
         *(Mistake(m.name, m.hint, functools.partial(_eq13, **m.expected.keywords)) for m in _EQ12_MISTAKES),
     ),
 )
@@ -416,8 +491,14 @@ def _episode_expected(actions, *, mistake: str | None = None) -> dict[str, Any] 
         env = SimpleWalker(reward="eq13_first_time", rules="text")
         env.reset()
         return {"rewards": np.array([env.step(int(a))[1] for a in actions.tolist()])}
-    flags = {"no_fix": {"first_time": False}, "reset": {"reset_record": True}, "relative": {"relative": True},
-             "step": {"step_rule": True}, "illegal": {"keep_illegal": True}, "at_least": {"at_least": True}}[mistake]
+    flags = {
+        "no_fix": {"first_time": False},
+        "reset": {"reset_record": True},
+        "relative": {"relative": True},
+        "step": {"step_rule": True},
+        "illegal": {"keep_illegal": True},
+        "at_least": {"at_least": True},
+    }[mistake]
     rewards = _simulate(actions, **flags)
     if np.allclose(rewards, _simulate(actions)):
         return None
@@ -449,39 +530,61 @@ EPISODE_REWARDS = Question(
     expected=_episode_expected,
     compare=_episode_compare,
     cases=(
-        Case("swinging the foot forward for 20 steps (action 2 each time)",
-             {"actions": make("walker_actions", kind="repeat", pattern=[2], steps=20)}, points=2),
-        Case("the shaking leg: forward and back, 30 steps (actions 2, 6, 2, 6, ...)",
-             {"actions": make("walker_actions", kind="repeat", pattern=[2, 6], steps=30)}, points=2),
-        Case("the shortest walk to the first base change, then 15 steps forward and back",
-             {"actions": make("walker_actions", kind="walk", changes=1, pattern=[2, 6], steps=15)}, points=2),
+        Case(
+            "swinging the foot forward for 20 steps (action 2 each time)",
+            {"actions": make("walker_actions", kind="repeat", pattern=[2], steps=20)},
+            points=2,
+        ),
+        Case(
+            "the shaking leg: forward and back, 30 steps (actions 2, 6, 2, 6, ...)",
+            {"actions": make("walker_actions", kind="repeat", pattern=[2, 6], steps=30)},
+            points=2,
+        ),
+        Case(
+            "the shortest walk to the first base change, then 15 steps forward and back",
+            {"actions": make("walker_actions", kind="walk", changes=1, pattern=[2, 6], steps=15)},
+            points=2,
+        ),
     ),
     reference=("rlcourse.envs.walker.SimpleWalker.step",),
     forbidden=_KINEMATICS + _TESTS + _ENVIRONMENT,
     mistakes=(
-        Mistake("no first-time rule",
-                "That is reward (13) paid at every step, the reward that makes the leg shake. The fix pays the "
-                "distance reward only when the foot reaches ground it has not reached before in this episode: its "
-                "world x must beat the largest x so far (its record), and then the record moves up.",
-                functools.partial(_episode_expected, mistake="no_fix")),
-        Mistake("record reset at the base change",
-                "Keep the foot's record for the whole episode, across base changes (as the paper's code does): after "
-                "a base change the foot starts behind, and earns nothing until it passes the ground already covered.",
-                functools.partial(_episode_expected, mistake="reset")),
-        Mistake("record kept in the base frame",
-                "Compare WORLD positions, base_x + f_x: the foot's x relative to the base jumps back at every base "
-                "change.", functools.partial(_episode_expected, mistake="relative")),
-        Mistake("paid whenever the foot moves forward",
-                "Paying each forward move (x greater than at the last step) still pays a shaking leg on every "
-                "forward half of the shake. Compare with the RECORD, the largest x reached so far in the episode.",
-                functools.partial(_episode_expected, mistake="step")),
-        Mistake("illegal moves carried out",
-                "Under the text's rules an illegal move is refused: reward -1 and the walker stays where it was "
-                "(the paper's MATLAB code applies it anyway; the text says the assumptions hold always).",
-                functools.partial(_episode_expected, mistake="illegal")),
-        Mistake("paid at the record itself",
-                "New ground means STRICTLY beyond the record (x > record): a foot that comes back to where it "
-                "has been, or does not move, earns nothing.", functools.partial(_episode_expected, mistake="at_least")),
+        Mistake(
+            "no first-time rule",
+            "That is reward (13) paid at every step, the reward that makes the leg shake. The fix pays the "
+            "distance reward only when the foot reaches ground it has not reached before in this episode: its "
+            "world x must beat the largest x so far (its record), and then the record moves up.",
+            functools.partial(_episode_expected, mistake="no_fix"),
+        ),
+        Mistake(
+            "record reset at the base change",
+            "Keep the foot's record for the whole episode, across base changes (as the paper's code does): after "
+            "a base change the foot starts behind, and earns nothing until it passes the ground already covered.",
+            functools.partial(_episode_expected, mistake="reset"),
+        ),
+        Mistake(
+            "record kept in the base frame",
+            "Compare WORLD positions, base_x + f_x: the foot's x relative to the base jumps back at every base change.",
+            functools.partial(_episode_expected, mistake="relative"),
+        ),
+        Mistake(
+            "paid whenever the foot moves forward",
+            "Paying each forward move (x greater than at the last step) still pays a shaking leg on every "
+            "forward half of the shake. Compare with the RECORD, the largest x reached so far in the episode.",
+            functools.partial(_episode_expected, mistake="step"),
+        ),
+        Mistake(
+            "illegal moves carried out",
+            "Under the text's rules an illegal move is refused: reward -1 and the walker stays where it was "
+            "(the paper's MATLAB code applies it anyway; the text says the assumptions hold always).",
+            functools.partial(_episode_expected, mistake="illegal"),
+        ),
+        Mistake(
+            "paid at the record itself",
+            "New ground means STRICTLY beyond the record (x > record): a foot that comes back to where it "
+            "has been, or does not move, earns nothing.",
+            functools.partial(_episode_expected, mistake="at_least"),
+        ),
     ),
 )
 
@@ -545,11 +648,14 @@ def classify_walks(q: Any, steps: int = 500) -> dict[str, np.ndarray]:
         path += np.abs(step)
         foot = new_foot
     distance = base + tab.hip_x[pose] - start_hip
-    behaviour = np.where(changes >= 2, "walks",
-                         np.where((changes == 0) & (reversals >= 100), "shakes",
-                                  np.where((changes == 0) & (path < 0.1), "stands", "other")))
-    return {"base_changes": changes, "distance": distance, "reversals": reversals, "path": path,
-            "behaviour": behaviour}
+    behaviour = np.where(
+        changes >= 2,
+        "walks",
+        np.where(
+            (changes == 0) & (reversals >= 100), "shakes", np.where((changes == 0) & (path < 0.1), "stands", "other")
+        ),
+    )
+    return {"base_changes": changes, "distance": distance, "reversals": reversals, "path": path, "behaviour": behaviour}
 
 
 def _train_expected(reward, seeds, *, behaviour: str | None = None) -> dict[str, Any] | None:
@@ -564,8 +670,10 @@ def _train_expected(reward, seeds, *, behaviour: str | None = None) -> dict[str,
 def _describe_walker(stats: Mapping[str, np.ndarray], i: int) -> str:
     kind = stats["behaviour"][i]
     what = {"walks": "it walks", "shakes": "it shakes", "stands": "it stands still", "other": "none of the three"}[kind]
-    return (f"{int(stats['base_changes'][i])} base changes, hip moved {num(stats['distance'][i])}, foot changed "
-            f"direction {int(stats['reversals'][i])} times and travelled {num(stats['path'][i])}: {what}")
+    return (
+        f"{int(stats['base_changes'][i])} base changes, hip moved {num(stats['distance'][i])}, foot changed "
+        f"direction {int(stats['reversals'][i])} times and travelled {num(stats['path'][i])}: {what}"
+    )
 
 
 def _train_compare(args: Mapping[str, Any], expected: dict, got: Any, options: Mapping[str, Any]) -> Verdict:
@@ -582,8 +690,11 @@ def _train_compare(args: Mapping[str, Any], expected: dict, got: Any, options: M
         return Verdict(True)
     first = int(np.flatnonzero(~ok)[0])
     verb = {"walks": "walk", "shakes": "shake", "stands": "stand"}[wanted]
-    return Verdict(False, f"{int(ok.sum())} of {n} walkers {verb} (at least {min_ok} needed); walker {first + 1}: "
-                          + _describe_walker(stats, first))
+    return Verdict(
+        False,
+        f"{int(ok.sum())} of {n} walkers {verb} (at least {min_ok} needed); walker {first + 1}: "
+        + _describe_walker(stats, first),
+    )
 
 
 TRAIN_WALKERS = Question(
@@ -594,26 +705,42 @@ TRAIN_WALKERS = Question(
     expected=_train_expected,
     compare=_train_compare,
     cases=(
-        Case("reward (13) with the first-time fix: the walkers walk (at least 8 of 10)",
-             {"reward": "eq13_first_time", "seeds": list(range(10))}, points=2, options={"min_ok": 8}),
-        Case("reward (13) without the fix: the leg shakes (at least 8 of 10)",
-             {"reward": "eq13", "seeds": list(range(10))}, points=2, options={"min_ok": 8}),
+        Case(
+            "reward (13) with the first-time fix: the walkers walk (at least 8 of 10)",
+            {"reward": "eq13_first_time", "seeds": list(range(10))},
+            points=2,
+            options={"min_ok": 8},
+        ),
+        Case(
+            "reward (13) without the fix: the leg shakes (at least 8 of 10)",
+            {"reward": "eq13", "seeds": list(range(10))},
+            points=2,
+            options={"min_ok": 8},
+        ),
     ),
     reference=("rlcourse.walker_study.learn_walker",),
     forbidden=("rlcourse.walker_study.greedy_walk",),
     mistakes=(
-        Mistake("shaking walkers",
-                "Your walkers have learned the shaking leg: they are paid the distance reward at every step, so a "
-                "foot going back and forth earns more than walking. Pass the first-time reward to the learner "
-                "(WalkerConfig(reward=reward, ...)).", functools.partial(_train_expected, behaviour="shakes")),
-        Mistake("standing walkers",
-                "Your walkers stand still: with reward (12) the only signal before the first base change, more "
-                "than a hundred steps away, is -1 for errors, and not moving avoids them. Is the learner given the "
-                "`reward` argument?", functools.partial(_train_expected, behaviour="stands")),
-        Mistake("walking walkers",
-                "Your walkers walk, but this reward should not teach them to: is the learner given the `reward` "
-                "argument? With (13) and no fix the paper's learner finds the shaking leg within an episode.",
-                functools.partial(_train_expected, behaviour="walks")),
+        Mistake(
+            "shaking walkers",
+            "Your walkers have learned the shaking leg: they are paid the distance reward at every step, so a "
+            "foot going back and forth earns more than walking. Pass the first-time reward to the learner "
+            "(WalkerConfig(reward=reward, ...)).",
+            functools.partial(_train_expected, behaviour="shakes"),
+        ),
+        Mistake(
+            "standing walkers",
+            "Your walkers stand still: with reward (12) the only signal before the first base change, more "
+            "than a hundred steps away, is -1 for errors, and not moving avoids them. Is the learner given the "
+            "`reward` argument?",
+            functools.partial(_train_expected, behaviour="stands"),
+        ),
+        Mistake(
+            "walking walkers",
+            "Your walkers walk, but this reward should not teach them to: is the learner given the `reward` "
+            "argument? With (13) and no fix the paper's learner finds the shaking leg within an episode.",
+            functools.partial(_train_expected, behaviour="walks"),
+        ),
     ),
 )
 
