@@ -1,9 +1,9 @@
 # rlcourse: two commands do everything on a fresh machine with Python >= 3.11 and make.
 #
 #   make book    build the HTML book from the notebooks' stored outputs into _build/html
-#   make test    package tests + doctests, nbval on every notebook (the one execution
-#                of each), a strict book build of the stored outputs, and a
-#                headless-browser check of offline rendering
+#   make test    lint (ruff), package tests + doctests, nbval on every notebook (the
+#                one execution of each), a strict book build of the stored outputs,
+#                and a headless-browser check of offline rendering
 #
 # Both create the virtual environment .venv on first use and reuse it after
 # (`make book` installs only what the book needs; `make test` adds the rest).
@@ -37,13 +37,14 @@ export OPENBLAS_NUM_THREADS := 1
 export OMP_NUM_THREADS := 1
 export MKL_NUM_THREADS := 1
 
-.PHONY: help book book-execute lab test unit nbval portable portable-blas book-strict browser book-and-browser execute assign bench clean distclean
+.PHONY: help book book-execute lab test lint unit nbval portable portable-blas book-strict browser book-and-browser execute assign bench clean distclean
 
 help:
 	@echo "make book   - build the HTML book from the stored outputs into $(BUILD)/html (first run sets up $(VENV))"
 	@echo "make book-execute - build the book executing every notebook on this machine"
 	@echo "make lab    - JupyterLab on exercises/ with the package's kernel, for the homework (installs rlcourse[student])"
 	@echo "make test   - everything that must pass (CI runs this)"
+	@echo "make lint   - ruff: lint and formatting check (ruff format fixes the formatting)"
 	@echo "make unit   - package tests and doctests only (on $(JOBS) cores)"
 	@echo "make nbval  - re-execute every notebook (book/, exercises/) and compare with its stored outputs"
 	@echo "make portable - nbval again with numpy's SIMD paths off: do the outputs survive another CPU?"
@@ -62,8 +63,9 @@ $(BOOK_STAMP): pyproject.toml tools/constraints.txt | $(BIN)/python
 	$(PIP) -e ".[book]"
 	@touch $@
 
+# `fast`: numba, so that the tests also cover the compiled sweeps of large MDPs.
 $(STAMP): pyproject.toml tools/constraints.txt | $(BIN)/python
-	$(PIP) -e ".[book,test,grade,student,cluster]"
+	$(PIP) -e ".[book,test,grade,student,cluster,fast]"
 	@touch $(BOOK_STAMP) $(LAB_STAMP) $@
 
 $(LAB_STAMP): pyproject.toml tools/constraints.txt | $(BIN)/python
@@ -96,7 +98,7 @@ book-execute: $(BOOK_STAMP)
 ifneq ($(filter output-sync,$(.FEATURES)),)
 TEST_PARALLEL := -j3 --output-sync=target
 endif
-test: $(STAMP)
+test: lint
 	@echo "make test: unit tests, nbval, and the strict book build + browser check$(if $(TEST_PARALLEL), side by side (each one's output when it ends),)"
 	@$(MAKE) --no-print-directory $(TEST_PARALLEL) unit nbval book-and-browser
 ifeq ($(CHROMIUM),)
@@ -104,6 +106,11 @@ ifeq ($(CHROMIUM),)
 else
 	@echo "make test: all checks passed"
 endif
+
+# Configured in pyproject.toml ([tool.ruff]); `ruff format` and `ruff check --fix` repair most of it.
+lint: $(STAMP)
+	$(BIN)/ruff check .
+	$(BIN)/ruff format --check .
 
 # --dist loadscope: each test module on one worker, so that the grading tests' module fixtures (each grades
 # a class of submissions in fresh kernels) are built once, not once per worker.

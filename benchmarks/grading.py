@@ -70,9 +70,16 @@ def make_class(folder: Path, size: int, sources: list[Path] | None = None) -> li
     return paths
 
 
-def timed(paths: list[Path], out: Path, jobs: int, options: GradeOptions = GradeOptions(),
-          dask: str | None = None, log=lambda line: None) -> tuple[float, list[dict]]:
+def timed(
+    paths: list[Path],
+    out: Path,
+    jobs: int,
+    options: GradeOptions | None = None,
+    dask: str | None = None,
+    log=lambda line: None,
+) -> tuple[float, list[dict]]:
     start = time.perf_counter()
+    options = GradeOptions() if options is None else options
     reports = grade(paths, SOURCE, out, jobs=jobs, dask=dask, options=options, progress=False, log=log)
     return time.perf_counter() - start, reports
 
@@ -102,8 +109,17 @@ def cluster_start() -> float:
     times = []
     for _ in range(3):
         start = time.perf_counter()
-        with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1", dashboard_address=None,
-                          silence_logs=logging.ERROR) as cluster, Client(cluster) as client:
+        with (
+            LocalCluster(
+                n_workers=2,
+                threads_per_worker=1,
+                processes=True,
+                host="127.0.0.1",
+                dashboard_address=None,
+                silence_logs=logging.ERROR,
+            ) as cluster,
+            Client(cluster) as client,
+        ):
             client.wait_for_workers(2)
             times.append(time.perf_counter() - start)
     return statistics.median(times)
@@ -116,10 +132,12 @@ def scaling(reports: list[dict], wall: float, start: float, measured: dict[int, 
     dispatch = max(0.0, ((wall - start) * 2 - sum(seconds)) / n)  # what a submission costs beyond its grading
     each = [s + dispatch for s in seconds]
     large = [each[i % n] for i in range(LARGE_CLASS)]
-    lines = [f"scaling (measured per submission: median {statistics.median(seconds):.2f} s, mean "
-             f"{statistics.fmean(seconds):.2f} s, max {max(seconds):.2f} s; cluster start {start:.1f} s; "
-             f"{dispatch:.2f} s per submission besides its grading)",
-             f"{'workers':>8} {f'{n} submissions':>18} {'measured':>10} {f'{LARGE_CLASS:,} submissions':>20}"]
+    lines = [
+        f"scaling (measured per submission: median {statistics.median(seconds):.2f} s, mean "
+        f"{statistics.fmean(seconds):.2f} s, max {max(seconds):.2f} s; cluster start {start:.1f} s; "
+        f"{dispatch:.2f} s per submission besides its grading)",
+        f"{'workers':>8} {f'{n} submissions':>18} {'measured':>10} {f'{LARGE_CLASS:,} submissions':>20}",
+    ]
     for p in WORKERS:
         model = start + makespan(each, p)
         big = start + makespan(large, p)
@@ -137,12 +155,18 @@ def kernel_start(mode: str, folder: Path) -> float:
     tmp = Path(tempfile.mkdtemp(dir=folder))
     (tmp / "work").mkdir()
     (tmp / "ipc").mkdir()
-    launch = KernelLaunch(sandbox=mode, work=tmp / "work", ipc=tmp / "ipc",
-                          hidden=_sandbox.hidden_paths(SOURCE, tmp / "out", [], tmp),
-                          audit={"reference_files": {}, "deny": [], "read": []}, limits={})
+    launch = KernelLaunch(
+        sandbox=mode,
+        work=tmp / "work",
+        ipc=tmp / "ipc",
+        hidden=_sandbox.hidden_paths(SOURCE, tmp / "out", [], tmp),
+        audit={"reference_files": {}, "deny": [], "read": []},
+        limits={},
+    )
     nb = nbformat.v4.new_notebook(cells=[nbformat.v4.new_code_cell('__import__("sys").audit("rlcourse.grader.begin")')])
-    session = KernelSession(nb, launch, timeout_cell=60, output_limit=10_000, interrupt_grace=2,
-                            log_path=tmp / "kernel.log")
+    session = KernelSession(
+        nb, launch, timeout_cell=60, output_limit=10_000, interrupt_grace=2, log_path=tmp / "kernel.log"
+    )
     start = time.perf_counter()
     try:
         session.start()
@@ -163,12 +187,12 @@ def sandbox_cost(work: Path) -> list[tuple[str, float, float, str]]:
     paths = make_class(work / "hw2", SANDBOX_SUBMISSIONS, [SOURCE / "hw2_mdp.ipynb"])
     seconds = {"none": 0.0, "bwrap": 0.0}
     for i, path in enumerate(paths):  # alternately, one submission at a time
-        for mode in (("none", "bwrap") if i % 2 == 0 else ("bwrap", "none")):
+        for mode in ("none", "bwrap") if i % 2 == 0 else ("bwrap", "none"):
             took, _ = timed([path], work / f"out-{mode}-{i}", 1, dataclasses.replace(GradeOptions(), sandbox=mode))
             seconds[mode] += took
     starts = {"none": [], "bwrap": []}
     for i in range(KERNEL_STARTS):
-        for mode in (("none", "bwrap") if i % 2 == 0 else ("bwrap", "none")):
+        for mode in ("none", "bwrap") if i % 2 == 0 else ("bwrap", "none"):
             starts[mode].append(kernel_start(mode, work))
     n = len(paths)
     per = {m: seconds[m] / n for m in seconds}
@@ -179,7 +203,12 @@ def sandbox_cost(work: Path) -> list[tuple[str, float, float, str]]:
         (f"{n} HW2 submissions, --sandbox none (baseline)", seconds["none"], per["none"], "-"),
         (f"{n} HW2 submissions, --sandbox bwrap", seconds["bwrap"], per["bwrap"], f"{extra:+.2f} s {verdict}"),
         (f"kernel start, median of {KERNEL_STARTS}, none", sum(starts["none"]), start["none"], "-"),
-        (f"kernel start, median of {KERNEL_STARTS}, bwrap", sum(starts["bwrap"]), start["bwrap"], f"{extra_start:+.2f} s"),
+        (
+            f"kernel start, median of {KERNEL_STARTS}, bwrap",
+            sum(starts["bwrap"]),
+            start["bwrap"],
+            f"{extra_start:+.2f} s",
+        ),
     ]
 
 
@@ -201,13 +230,21 @@ def main() -> None:
             start = cluster_start()
             extra = dask_wall / parallel - 1
             verdict = "ok" if extra <= TARGET_DASK else f"OVER {TARGET_DASK:.0%}"
-            dask_rows = [(f"{CLASS_SIZE} submissions, --dask local:2", dask_wall, dask_wall / CLASS_SIZE,
-                          f"{extra:+.0%} {verdict}")]
+            dask_rows = [
+                (
+                    f"{CLASS_SIZE} submissions, --dask local:2",
+                    dask_wall,
+                    dask_wall / CLASS_SIZE,
+                    f"{extra:+.0%} {verdict}",
+                )
+            ]
         sandbox_rows = sandbox_cost(work)
     scores_1 = [r["score"] for r in reports_1]
-    scores_2 = [r["score"] for r in reports_2]
-    differ = [(a["submission"], a["score"], b["score"], (a["errors"] + b["errors"])[:1])
-              for a, b in zip(reports_1, reports_2) if a["score"] != b["score"]]
+    differ = [
+        (a["submission"], a["score"], b["score"], (a["errors"] + b["errors"])[:1])
+        for a, b in zip(reports_1, reports_2)
+        if a["score"] != b["score"]
+    ]
     rows = [
         ("1 submission, --jobs 1", one, one, "-"),
         (f"{CLASS_SIZE} submissions, --jobs 1 (baseline)", serial, serial / CLASS_SIZE, "1.00"),
@@ -222,8 +259,11 @@ def main() -> None:
         for line in scaling(dask_reports, dask_wall, start, {1: serial, 2: dask_wall}):
             print(line)
         print(f"(measured: --jobs 1 at 1 worker, --dask local:2 at 2; --jobs 2 took {parallel:.1f} s)")
-        differ += [(a["submission"], a["score"], b["score"], (a["errors"] + b["errors"])[:1])
-                   for a, b in zip(reports_2, dask_reports) if a["score"] != b["score"]]
+        differ += [
+            (a["submission"], a["score"], b["score"], (a["errors"] + b["errors"])[:1])
+            for a, b in zip(reports_2, dask_reports)
+            if a["score"] != b["score"]
+        ]
     if differ:  # a machine too loaded for the time limits: say which, and why
         for name, one_job, two_jobs, why in differ:
             print(f"DIFFERENT SCORES: {name}: {one_job:g} and {two_jobs:g} {why}")

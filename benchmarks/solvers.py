@@ -7,11 +7,11 @@ world's rules, +1 and -1 exits in the top-right corner, living reward
 everywhere.  Every solver gets the same problem:
 
 * rlcourse: the sparse ``(S * A, S)`` CSR form (and, for the small
-  problems, the dense form too).  At 10^6 states its sweeps are one
-  compiled loop (numba, :mod:`rlcourse._numba_sweeps`); rows
-  ``rlcourse-scipy`` time the same solve with ``RLCOURSE_NUMBA=0``, the
-  blocked scipy sweep rlcourse falls back to without numba (same values,
-  to the bit).
+  problems, the dense form too), which :mod:`rlcourse.dp` hands over to
+  :mod:`rlcourse.dp_large`.  With numba (the ``fast`` extra) its sweeps are
+  one compiled loop (:mod:`rlcourse._numba_sweeps`); rows ``rlcourse-scipy``
+  time the same solve with ``RLCOURSE_NUMBA=0``, the blocked scipy sweep
+  rlcourse has without numba (same values, to the bit).
 * QuantEcon ``DiscreteDP`` in its sparse state-action-pair form
   (``s_indices``, ``a_indices``, ``R`` of shape ``(L,)``, ``Q`` a CSR
   matrix of shape ``(L, S + 1)``): the rows ``s * A + a`` of rlcourse's
@@ -238,20 +238,17 @@ def worker(spec: dict) -> dict:
     if package.startswith("rlcourse"):
         if package == "rlcourse-scipy":
             os.environ["RLCOURSE_NUMBA"] = "0"  # the blocked scipy sweep instead of the compiled one
-        from rlcourse import dp
+        from rlcourse import dp_large
         from rlcourse.dp import modified_policy_iteration, policy_iteration, value_iteration
 
         if package == "rlcourse-dense":
             mdp = mdp.to_dense()
-        if large(kind, size):
-            # Compile (or load from numba's disk cache) the sweep of large sparse MDPs before timing,
-            # with and without greedy actions, as QuantEcon's numba functions are below.  Small
-            # problems never import numba (about 110 MB of the peak RSS).
-            saved, dp._BLOCKED_MIN_BYTES = dp._BLOCKED_MIN_BYTES, 0
+        if package == "rlcourse" and dp_large.compiled_kernels() is not None:
+            # Compile (or load from numba's disk cache) the kernels of sparse MDPs before timing,
+            # with and without greedy actions, as QuantEcon's numba functions are below.
             tiny = build_mdp("grid", 3)
             value_iteration(tiny, tol=1e-3)
             modified_policy_iteration(tiny, k=2, tol=1e-3)
-            dp._BLOCKED_MIN_BYTES = saved
 
         def solve():
             if method == "vi":
@@ -337,7 +334,7 @@ def run_trials(rows, problem, method, args, tmp, results, values) -> None:
     """``args.trials`` rounds over the rows, interleaved, so that a change of the machine's load
     hits every package alike; the best time is kept.  A row that timed out, was skipped or
     failed is not tried again."""
-    for trial in range(args.trials):
+    for _ in range(args.trials):
         for label, package, n_rounds in rows:
             old = results.get(label)
             if old is not None and "best" not in old:
@@ -354,7 +351,14 @@ def run_trials(rows, problem, method, args, tmp, results, values) -> None:
 
 def measure(problem, package, method, rounds, args, tmp, values, label) -> dict:
     out = str(Path(tmp) / f"{label}.npy")
-    spec = {"problem": problem, "package": package, "method": method, "repeat": args.repeat, "out": out, "rounds": rounds}
+    spec = {
+        "problem": problem,
+        "package": package,
+        "method": method,
+        "repeat": args.repeat,
+        "out": out,
+        "rounds": rounds,
+    }
     result = run_worker(spec, args.budget)
     if "best" in result:
         values[label] = np.load(out)
@@ -406,18 +410,11 @@ def read_bandwidth(nbytes: int = 2**29, repeat: int = 5) -> float:
     return nbytes / best
 
 
-def large(kind: str, size: int) -> bool:
-    """Whether rlcourse sweeps this problem (4 actions, ``size * size`` states) with its large-MDP sweep."""
-    from rlcourse import dp
-
-    return dp._large_sweeps(size * size, 4)
-
-
 def compiled_sweep() -> str | None:
     """What compiles rlcourse's large-MDP sweep (numba and its version), or None if it is the scipy one."""
-    from rlcourse._kernels import bellman_sweep
+    from rlcourse import dp_large
 
-    if bellman_sweep() is None:
+    if dp_large.compiled_kernels() is None:
         return None
     import numba
 
@@ -461,20 +458,33 @@ def main(argv: list[str] | None = None) -> None:
     import scipy
 
     print(f"load average before: {' '.join(f'{x:.2f}' for x in os.getloadavg())}")
-    print(f"numpy {numpy.__version__}, scipy {scipy.__version__}; peers: "
-          + ", ".join(f"{p} {v}" if v else f"{p} NOT INSTALLED (skipped; pip install .[bench])" for p, v in versions.items()))
+    print(
+        f"numpy {numpy.__version__}, scipy {scipy.__version__}; peers: "
+        + ", ".join(
+            f"{p} {v}" if v else f"{p} NOT INSTALLED (skipped; pip install .[bench])" for p, v in versions.items()
+        )
+    )
     bandwidths = [copy_bandwidth()]
-    print(f"memory bandwidth (np.copyto of 512 MiB, read + write, best of 5): {bandwidths[0] / 1e9:.1f} GB/s; "
-          f"measured again before each problem, the bounds use the best so far")
+    print(
+        f"memory bandwidth (np.copyto of 512 MiB, read + write, best of 5): {bandwidths[0] / 1e9:.1f} GB/s; "
+        f"measured again before each problem, the bounds use the best so far"
+    )
     print(f"for context, one core reading (np.dot of two 256 MiB arrays): {read_bandwidth() / 1e9:.1f} GB/s")
     compiled = compiled_sweep()
-    print(f"rlcourse's sweep of large sparse MDPs: {compiled or 'blocked scipy products (numba missing or RLCOURSE_NUMBA=0)'}"
-          + ("; rows rlcourse-scipy: the blocked scipy sweep it has without numba" if compiled else ""))
-    print(f"gamma = {GAMMA}, tol = {TOL:g} (sup-norm error of VI's values), single-threaded, best of "
-          f"{args.trials} interleaved processes x up to {args.repeat} runs, budget {args.budget:.0f} s per process\n")
+    print(
+        "rlcourse's sweep of large sparse MDPs: "
+        f"{compiled or 'blocked scipy products (numba missing or RLCOURSE_NUMBA=0)'}"
+        + ("; rows rlcourse-scipy: the blocked scipy sweep it has without numba" if compiled else "")
+    )
+    print(
+        f"gamma = {GAMMA}, tol = {TOL:g} (sup-norm error of VI's values), single-threaded, best of "
+        f"{args.trials} interleaved processes x up to {args.repeat} runs, budget {args.budget:.0f} s per process\n"
+    )
 
-    header = (f"{'problem':<16} {'meth':<4} {'package':<17} {'time':>10} {'iters':>6} {'max|v-v_ref|':>12} "
-              f"{'peak RSS':>9} {'bound':>9} {'x bound':>7} {'rl/peer':>7}")
+    header = (
+        f"{'problem':<16} {'meth':<4} {'package':<17} {'time':>10} {'iters':>6} {'max|v-v_ref|':>12} "
+        f"{'peak RSS':>9} {'bound':>9} {'x bound':>7} {'rl/peer':>7}"
+    )
     print(header)
     print("-" * len(header))
     with tempfile.TemporaryDirectory() as tmp:
@@ -482,17 +492,20 @@ def main(argv: list[str] | None = None) -> None:
             kind, size = PROBLEMS[problem]
             small = kind == "frozenlake" or size <= 10  # a dense P of 10^4 states would take 3.2 GB
             packages = ["rlcourse"] + (["rlcourse-dense"] if small else []) + [p for p in PEERS if versions[p]]
-            if compiled and large(kind, size):  # the same solve with the sweep rlcourse has without numba
+            if compiled:  # the same solve with the sweep rlcourse has without numba
                 packages.insert(1, "rlcourse-scipy")
             bandwidths.append(copy_bandwidth())
             bandwidth = max(bandwidths)
-            print(f"{problem}: memory bandwidth now {bandwidths[-1] / 1e9:.1f} GB/s, bounds at {bandwidth / 1e9:.1f} GB/s",
-                  flush=True)
+            print(
+                f"{problem}: memory bandwidth now {bandwidths[-1] / 1e9:.1f} GB/s, "
+                f"bounds at {bandwidth / 1e9:.1f} GB/s",
+                flush=True,
+            )
             for method in METHODS:
                 # At 10^6 states a full policy iteration takes every package far past the budget
                 # (hundreds of rounds): there, all of them run the same first few rounds.
                 rounds = LARGE_PI_ROUNDS if method == "pi" and kind == "grid" and size >= 1000 else None
-                rows = [(p, p, rounds) for p in packages if p != "rlcourse-scipy" or method != "pi"]
+                rows = [(p, p, rounds) for p in packages]
                 results, values = {}, {}
                 run_trials(rows, problem, method, args, tmp, results, values)
                 ours = results["rlcourse"]
@@ -534,18 +547,24 @@ def main(argv: list[str] | None = None) -> None:
                     if n_rounds and not note:
                         note = f"stopped after {n_rounds} rounds"
                     shown = method if not n_rounds else f"{method}*"
-                    line = (f"{problem:<16} {shown:<4} {label:<17} {fmt_time(r):>10} {iters:>6} {err:>12} {rss:>9} "
-                            f"{bound:>9} {ratio_bound:>7} {rl_peer:>7}")
+                    line = (
+                        f"{problem:<16} {shown:<4} {label:<17} {fmt_time(r):>10} {iters:>6} {err:>12} {rss:>9} "
+                        f"{bound:>9} {ratio_bound:>7} {rl_peer:>7}"
+                    )
                     print(line + (f"  ({note})" if note else ""), flush=True)
                 if ours.get("best") is None:
                     print(f"  rlcourse did not finish: {ours}", flush=True)
             print(flush=True)
-    print(f"load average after: {' '.join(f'{x:.2f}' for x in os.getloadavg())}; memory bandwidth measured "
-          f"{len(bandwidths)} times: {min(bandwidths) / 1e9:.1f} to {max(bandwidths) / 1e9:.1f} GB/s")
-    print("rl/peer: rlcourse's time over the fastest peer's (< when the peers only give a lower bound);"
-          " x bound: rlcourse's time over the bandwidth bound; v_ref: rlcourse's (sparse) values;"
-          f" pi*: the first {LARGE_PI_ROUNDS} rounds only; quantecon[Nr]: QuantEcon's PI stopped after"
-          f" rlcourse's number of rounds (it does not stop by itself); mpi: k = {MPI_K}, iters = improvements.")
+    print(
+        f"load average after: {' '.join(f'{x:.2f}' for x in os.getloadavg())}; memory bandwidth measured "
+        f"{len(bandwidths)} times: {min(bandwidths) / 1e9:.1f} to {max(bandwidths) / 1e9:.1f} GB/s"
+    )
+    print(
+        "rl/peer: rlcourse's time over the fastest peer's (< when the peers only give a lower bound);"
+        " x bound: rlcourse's time over the bandwidth bound; v_ref: rlcourse's (sparse) values;"
+        f" pi*: the first {LARGE_PI_ROUNDS} rounds only; quantecon[Nr]: QuantEcon's PI stopped after"
+        f" rlcourse's number of rounds (it does not stop by itself); mpi: k = {MPI_K}, iters = improvements."
+    )
 
 
 if __name__ == "__main__":

@@ -54,6 +54,8 @@ from typing import Any
 
 import numpy as np
 
+from rlcourse._checks import check_gamma, env_name
+
 __all__ = ["PROBABILITY_ATOL", "TabularMDP", "format_label"]
 
 #: Rows of ``P`` (and of stochastic policies) must sum to 1 within this.
@@ -85,9 +87,7 @@ def _labels(labels: Sequence[Hashable] | None, n: int, what: str) -> tuple:
     if labels is None:
         return tuple(range(n))
     labels = tuple(
-        tuple(x.tolist()) if isinstance(x, np.ndarray) else
-        x.item() if isinstance(x, np.generic) else x
-        for x in labels
+        tuple(x.tolist()) if isinstance(x, np.ndarray) else x.item() if isinstance(x, np.generic) else x for x in labels
     )
     if len(labels) != n:
         raise ValueError(f"{what}_labels has {len(labels)} entries, but there are {n} {what}s")
@@ -237,7 +237,7 @@ class TabularMDP:
         R = _as_float_array(self.R, "R")
         if R.shape != (S, A):
             raise ValueError(f"R must have shape (S, A) = {(S, A)} to match P; got shape {R.shape}")
-        gamma = _check_gamma(self.gamma, "gamma")
+        gamma = check_gamma(self.gamma)
         if self.terminal is None:
             terminal = np.zeros(S, dtype=bool)
         else:
@@ -282,9 +282,7 @@ class TabularMDP:
         bad = np.argwhere(np.abs(sums - 1.0) > PROBABILITY_ATOL)
         if bad.size:
             s, a = bad[0]
-            raise ValueError(
-                f"P[{where(s, a)}] sums to {sums[s, a]:.10g}, not 1 (tolerance {PROBABILITY_ATOL:g})"
-            )
+            raise ValueError(f"P[{where(s, a)}] sums to {sums[s, a]:.10g}, not 1 (tolerance {PROBABILITY_ATOL:g})")
         bad = np.argwhere(~np.isfinite(R))
         if bad.size:
             s, a = bad[0]
@@ -367,8 +365,7 @@ class TabularMDP:
         S, A = self.n_states, self.n_actions
         if 8 * S * S * A > 2**31:
             raise ValueError(
-                f"a dense P for {S} states and {A} actions needs {8 * S * S * A / 2**30:.1f} GiB; "
-                "keep this MDP sparse"
+                f"a dense P for {S} states and {A} actions needs {8 * S * S * A / 2**30:.1f} GiB; keep this MDP sparse"
             )
         P = self.P.toarray().reshape(S, A, S)
         return TabularMDP(P, self.R, self.gamma, self.terminal, self.state_labels, self.action_labels)
@@ -510,8 +507,10 @@ class TabularMDP:
         if alpha is None and discount is None:
             raise TypeError("from_costs needs the discount: discount=... (or alpha=..., the cost lecture's letter)")
         if alpha is not None and discount is not None and alpha != discount:
-            raise ValueError(f"from_costs got two discounts, alpha={alpha!r} and discount={discount!r}: "
-                             "they are the same quantity (the cost lecture calls the discount alpha); give one")
+            raise ValueError(
+                f"from_costs got two discounts, alpha={alpha!r} and discount={discount!r}: "
+                "they are the same quantity (the cost lecture calls the discount alpha); give one"
+            )
         g = _as_float_array(g, "g")
         return cls(P, -g, discount if alpha is None else alpha, terminal, state_labels, action_labels)
 
@@ -593,7 +592,7 @@ class TabularMDP:
         [5, 7, 11, 12, 15]
         """
         base = getattr(env, "unwrapped", env)
-        name = _env_name(env)
+        name = env_name(env)
         table = getattr(base, "P", None)
         if table is None:
             raise TypeError(
@@ -722,23 +721,6 @@ def _without_rows(P: Any, drop: np.ndarray) -> Any:
     out = scipy.sparse.csr_array((P.data[keep], P.indices[keep], indptr), shape=P.shape)
     out.has_canonical_format = True
     return out
-
-
-def _check_gamma(gamma: Any, name: str) -> float:
-    try:
-        value = float(gamma)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be a number in [0, 1]; got {gamma!r}") from None
-    if not np.isfinite(value) or not 0.0 <= value <= 1.0:
-        raise ValueError(f"{name} must be in [0, 1]; got {gamma!r}")
-    return value
-
-
-def _env_name(env: Any) -> str:
-    spec = getattr(env, "spec", None)
-    if spec is not None and getattr(spec, "id", None):
-        return f"environment {spec.id!r}"
-    return f"environment {type(getattr(env, 'unwrapped', env)).__name__}"
 
 
 def _env_labels(env: Any, attr: str, n: int) -> Sequence[Hashable] | None:

@@ -62,12 +62,16 @@ from __future__ import annotations
 
 import copy
 import warnings
+from collections.abc import Sequence
 from dataclasses import dataclass
 from os import PathLike
 from pathlib import Path
-from typing import Literal, Sequence
+from typing import Literal
 
 import numpy as np
+
+from rlcourse._checks import check_count, check_generator
+from rlcourse._results import progress_bar
 
 __all__ = [
     "ACTIVATIONS",
@@ -321,7 +325,9 @@ class MLP:
             if W.ndim != 2:
                 raise ValueError(f"weights[{l}] must be a 2-D array (n_in, n_out); got shape {W.shape}")
             if b.shape != (W.shape[1],):
-                raise ValueError(f"biases[{l}] must have shape ({W.shape[1]},) to match weights[{l}] {W.shape}; got {b.shape}")
+                raise ValueError(
+                    f"biases[{l}] must have shape ({W.shape[1]},) to match weights[{l}] {W.shape}; got {b.shape}"
+                )
             if l > 0 and W.shape[0] != self.weights[l - 1].shape[1]:
                 raise ValueError(
                     f"weights[{l}] has {W.shape[0]} inputs but layer {l - 1} has {self.weights[l - 1].shape[1]} outputs"
@@ -374,14 +380,6 @@ class MLP:
         return f"MLP(sizes={self.sizes}, activations={self.activations}, n_parameters={self.n_parameters})"
 
 
-def _as_generator(rng: np.random.Generator | int) -> np.random.Generator:
-    if isinstance(rng, (int, np.integer)) and not isinstance(rng, bool):
-        return np.random.default_rng(rng)
-    if not isinstance(rng, np.random.Generator):
-        raise TypeError(f"rng must be a numpy.random.Generator or an int seed; got {rng!r}")
-    return rng
-
-
 def init_mlp(
     sizes: Sequence[int],
     *,
@@ -423,13 +421,12 @@ def init_mlp(
     if len(sizes) < 2:
         raise ValueError(f"sizes needs an input and an output width, e.g. [1, 64, 1]; got {sizes!r}")
     for i, n in enumerate(sizes):
-        if not isinstance(n, (int, np.integer)) or isinstance(n, bool) or n < 1:
-            raise ValueError(f"sizes[{i}] must be a positive integer; got {n!r}")
+        check_count(n, f"sizes[{i}]")
     _check_activation(hidden, "hidden activation")
     _check_activation(output, "output activation")
     if init not in ("auto", "he", "glorot"):
         raise ValueError(f"unknown init {init!r}; choose 'auto', 'he' or 'glorot'")
-    rng = _as_generator(rng)
+    rng = check_generator(rng)
     L = len(sizes) - 1
     acts = tuple([hidden] * (L - 1) + [output])
     weights, biases = [], []
@@ -601,9 +598,7 @@ def loss_and_gradients(net: MLP, X: np.ndarray, y: np.ndarray, loss: str = "mse"
     return value, backward(net, cache, grad_out)
 
 
-def numerical_gradients(
-    net: MLP, X: np.ndarray, y: np.ndarray, loss: str = "mse", eps: float = 1e-6
-) -> Gradients:
+def numerical_gradients(net: MLP, X: np.ndarray, y: np.ndarray, loss: str = "mse", eps: float = 1e-6) -> Gradients:
     r"""Gradients by central finite differences, to check :func:`backward`.
 
     Each parameter :math:`\theta_j` in turn is moved by :math:`\pm\varepsilon`:
@@ -810,7 +805,7 @@ def fit(
     rng: np.random.Generator | int,
     state: OptimizerState | None = None,
     eval_every: int | None = None,
-    progress: bool = True,
+    progress: bool = False,
 ) -> FitResult:
     """Train a copy of ``net`` on ``(X, y)`` by mini-batch gradient descent.
 
@@ -854,7 +849,7 @@ def fit(
     >>> X = np.linspace(-1, 1, 20).reshape(-1, 1)
     >>> net = MLP([[[0.0]]], [[0.0]], ["identity"])
     >>> res = fit(net, X, 3 * X - 1, epochs=300, batch_size=20, optimizer=SGD(lr=0.3),
-    ...           rng=0, progress=False)
+    ...           rng=0)
     >>> round(float(res.net.weights[0][0, 0]), 6), round(float(res.net.biases[0][0]), 6)
     (3.0, -1.0)
     >>> res.iterations, res.losses.shape
@@ -867,16 +862,15 @@ def fit(
     N = X.shape[0]
     if N == 0:
         raise ValueError("X has no rows: nothing to fit")
-    if not isinstance(batch_size, (int, np.integer)) or isinstance(batch_size, bool) or batch_size <= 0:
-        raise ValueError(f"batch_size must be a positive integer; got {batch_size!r}")
+    check_count(batch_size, "batch_size")
     if (iterations is None) == (epochs is None):
         raise ValueError("give exactly one of iterations= and epochs=")
     for name, value in (("iterations", iterations), ("epochs", epochs), ("eval_every", eval_every)):
-        if value is not None and (not isinstance(value, (int, np.integer)) or isinstance(value, bool) or value < 1):
-            raise ValueError(f"{name} must be a positive integer; got {value!r}")
+        if value is not None:
+            check_count(value, name)
     optimizer = SGD(lr=1e-3) if optimizer is None else optimizer
     loss_fn = _loss_fn(loss)
-    rng = _as_generator(rng)
+    rng = check_generator(rng)
     net = net.copy()
     state = init_optimizer(optimizer, net) if state is None else state.copy()
 
@@ -901,10 +895,7 @@ def fit(
         eval_steps.append(step)
         eval_losses.append(loss_fn(forward(net, X)[0], y)[0])
 
-    if progress:
-        from tqdm.auto import tqdm
-
-        batches = tqdm(batches, total=total, desc="fit", leave=False)
+    batches = progress_bar(batches, progress, "fit", total=total, leave=False)
     with np.errstate(over="ignore", invalid="ignore"):  # divergence is detected and reported below
         for t, idx in enumerate(batches):
             if eval_every and t % eval_every == 0:

@@ -27,8 +27,15 @@ from matplotlib.patches import Rectangle
 
 from rlcourse.mdp import TabularMDP
 
-__all__ = ["DIRECTIONS", "FIGSIZE", "moving_average", "plot_convergence", "plot_learning_curves", "plot_mdp_values",
-           "plot_value_grid"]
+__all__ = [
+    "DIRECTIONS",
+    "FIGSIZE",
+    "moving_average",
+    "plot_convergence",
+    "plot_learning_curves",
+    "plot_mdp_values",
+    "plot_value_grid",
+]
 
 #: Size in inches (at 100 dpi) of the figures these functions create.
 FIGSIZE = (6.4, 4.8)
@@ -175,11 +182,19 @@ def plot_value_grid(
             dx.append(0.35 * ux)
             dy.append(0.35 * uy)
         colors = ["black" if light[s] else "white" for s in np.flatnonzero(show_arrow)]
-        ax.quiver(x, y, dx, dy, color=colors, angles="xy", scale_units="xy", scale=1,
-                  pivot="middle", width=0.012, headwidth=4)
+        ax.quiver(
+            x, y, dx, dy, color=colors, angles="xy", scale_units="xy", scale=1, pivot="middle", width=0.012, headwidth=4
+        )
     for s, (col, row) in enumerate(labels):
-        ax.text(col, row + (0.2 if show_arrow[s] else 0.0), format(v[s], fmt), ha="center", va="center",
-                color="black" if light[s] else "white", fontsize=11)
+        ax.text(
+            col,
+            row + (0.2 if show_arrow[s] else 0.0),
+            format(v[s], fmt),
+            ha="center",
+            va="center",
+            color="black" if light[s] else "white",
+            fontsize=11,
+        )
 
     ax.set_xticks(range(1, width + 1))
     ax.set_yticks(range(1, height + 1))
@@ -370,9 +385,15 @@ def plot_learning_curves(
     if centre not in ("median", "mean"):
         raise ValueError(f"centre must be 'median' or 'mean'; got {centre!r}")
     if band is not None and band != "range":
-        if (not isinstance(band, (tuple, list)) or len(band) != 2
-                or not all(isinstance(q, (int, float)) and 0 <= q <= 1 for q in band) or not band[0] < band[1]):
-            raise ValueError(f"band must be two quantiles (lo, hi) with 0 <= lo < hi <= 1, 'range', or None; got {band!r}")
+        if (
+            not isinstance(band, (tuple, list))
+            or len(band) != 2
+            or not all(isinstance(q, (int, float)) and 0 <= q <= 1 for q in band)
+            or not band[0] < band[1]
+        ):
+            raise ValueError(
+                f"band must be two quantiles (lo, hi) with 0 <= lo < hi <= 1, 'range', or None; got {band!r}"
+            )
     if colors is not None and len(colors) < len(curves):
         raise ValueError(f"colors must give one colour per learner ({len(curves)}); got {len(colors)}")
     arrays = {}
@@ -390,8 +411,14 @@ def plot_learning_curves(
         if band == "range":
             ax.fill_between(k, smooth.min(axis=0), smooth.max(axis=0), color=color, alpha=0.2, lw=0)
         elif band is not None:
-            ax.fill_between(k, np.quantile(smooth, band[0], axis=0), np.quantile(smooth, band[1], axis=0),
-                            color=color, alpha=0.2, lw=0)
+            ax.fill_between(
+                k,
+                np.quantile(smooth, band[0], axis=0),
+                np.quantile(smooth, band[1], axis=0),
+                color=color,
+                alpha=0.2,
+                lw=0,
+            )
     ax.set_xlabel(xlabel)
     ax.set_ylabel(ylabel if window == 1 else f"{ylabel} (moving average of {window})")
     if title is not None:
@@ -403,15 +430,15 @@ def plot_learning_curves(
 
 #: Unicode stand-ins for the Font Awesome icons of matplotlib's player buttons.
 _BUTTON_SYMBOLS = {
-    "fa fa-minus": "\u2212",                      # slower
-    "fa fa-fast-backward": "|\u25c0",             # first frame
-    "fa fa-step-backward": "\u25c1",              # previous frame
-    "fa fa-play fa-flip-horizontal": "\u25c0",    # play backwards
-    "fa fa-pause": "\u275a\u275a",                # pause
-    "fa fa-play": "\u25b6",                       # play
-    "fa fa-step-forward": "\u25b7",               # next frame
-    "fa fa-fast-forward": "\u25b6|",              # last frame
-    "fa fa-plus": "+",                            # faster
+    "fa fa-minus": "\u2212",  # slower
+    "fa fa-fast-backward": "|\u25c0",  # first frame
+    "fa fa-step-backward": "\u25c1",  # previous frame
+    "fa fa-play fa-flip-horizontal": "\u25c0",  # play backwards
+    "fa fa-pause": "\u275a\u275a",  # pause
+    "fa fa-play": "\u25b6",  # play
+    "fa fa-step-forward": "\u25b7",  # next frame
+    "fa fa-fast-forward": "\u25b6|",  # last frame
+    "fa fa-plus": "+",  # faster
 }
 
 

@@ -38,7 +38,7 @@ trajectory, here the parameters of a policy that acts in every state.
 
 **Conventions** are those of :func:`rlcourse.control.q_learning`: environments
 with ``Discrete`` spaces (or their id), one generator per run
-(:func:`rlcourse.policies.start_run`), frozen results with
+(:func:`rlcourse.runs.start_run`), frozen results with
 ``episode_returns``, ``episode_lengths`` and the greedy ``policy``, and the
 signpost: **bootstrap on terminated, never on truncated** (a state where the
 time limit cut the episode still has a future, which the critic or the
@@ -69,11 +69,11 @@ import gymnasium as gym
 import numpy as np
 from tqdm.auto import trange
 
-from rlcourse._checks import check_array, check_callable, check_positive
+from rlcourse._checks import check_array, check_callable, check_count, check_gamma, check_positive
 from rlcourse._results import frozen_result
 from rlcourse.dp import bellman_backup, greedy_policy, policy_chain, policy_evaluation_exact
 from rlcourse.mdp import TabularMDP
-from rlcourse.policies import check_gamma, check_n_episodes, make_env, start_run, tabular_sizes
+from rlcourse.runs import make_env, start_run, tabular_sizes
 
 __all__ = [
     "GaussianPolicyResult",
@@ -312,7 +312,7 @@ def episode_gradients(
     env = make_env(env)
     S, A = tabular_sizes(env)
     theta = _check_theta(theta, (S, A)).tolist()
-    n_episodes = check_n_episodes(n_episodes)
+    n_episodes = check_count(n_episodes, "n_episodes", minimum=0)
     gamma = check_gamma(gamma)
     what = f"values b(s), shape ({S},)"
     b = np.zeros(S) if baseline is None else check_array(baseline, "baseline", ndim=(1,), what=what)
@@ -462,6 +462,9 @@ def reinforce(
     returns = np.zeros(n_episodes)
     lengths = np.zeros(n_episodes, dtype=np.int64)
 
+    # The policy-gradient chapter prints this loop (inspect.getsource): formatting it would change the
+    # chapter's stored output, so it keeps its own layout.
+    # fmt: off
     for k in trange(n_episodes, disable=not progress, desc="REINFORCE"):
         states, actions, rewards, probs, terminated, s_last = _run_episode(
             env, theta, rng, env_seed if k == 0 else None)
@@ -481,6 +484,7 @@ def reinforce(
         lengths[k] = len(rewards)
 
     return _result(theta, b if baseline else None, returns, lengths)
+    # fmt: on
 
 
 # ----------------------------------------------------------------------
@@ -733,7 +737,7 @@ def gaussian_reinforce(
     env = make_env(env)
     if not isinstance(env.action_space, spaces.Box) or env.action_space.shape not in ((), (1,)):
         raise TypeError(f"env.action_space must be a Box of one number (a continuous action); got {env.action_space}")
-    n_episodes = check_n_episodes(n_episodes)
+    n_episodes = check_count(n_episodes, "n_episodes", minimum=0)
     features = check_callable(features, "features", "a function features(x) -> vector of d numbers")
     alpha = check_positive(alpha, "alpha")
     alpha_b = check_positive(alpha_baseline, "alpha_baseline")
@@ -744,8 +748,13 @@ def gaussian_reinforce(
     rng, env_seed = start_run(seed)
     shape = env.action_space.shape
 
-    psi_f = features if baseline_features is None else check_callable(
-        baseline_features, "baseline_features", "a function baseline_features(x) -> vector of numbers, or None")
+    psi_f = (
+        features
+        if baseline_features is None
+        else check_callable(
+            baseline_features, "baseline_features", "a function baseline_features(x) -> vector of numbers, or None"
+        )
+    )
 
     def phi(x: Any) -> list[float]:
         return np.asarray(features(x), dtype=np.float64).ravel().tolist()
@@ -798,8 +807,9 @@ def gaussian_reinforce(
         for i in range(d):
             w[i] += alpha * grad[i]
         if not all(math.isfinite(x) for x in w + wb):
-            raise RuntimeError(f"the weights diverged in episode {k}: reduce alpha (or alpha_baseline), "
-                               "or scale the features")
+            raise RuntimeError(
+                f"the weights diverged in episode {k}: reduce alpha (or alpha_baseline), or scale the features"
+            )
         returns[k] = math.fsum(rewards)
         lengths[k] = len(rewards)
         history.append(list(w))
@@ -823,7 +833,7 @@ def gaussian_reinforce(
 def _setup(env: Any, n_episodes: Any, gamma: Any) -> tuple[gym.Env, int, int, int, float]:
     env = make_env(env)
     S, A = tabular_sizes(env)
-    return env, S, A, check_n_episodes(n_episodes), check_gamma(gamma)
+    return env, S, A, check_count(n_episodes, "n_episodes", minimum=0), check_gamma(gamma)
 
 
 def _check_theta(theta: Any, shape: tuple[int, int] | None = None) -> np.ndarray:

@@ -70,8 +70,8 @@ from typing import Any
 
 import numpy as np
 
-from rlcourse._checks import check_choice as _check_choice
-from rlcourse._checks import check_count as _check_count
+from rlcourse._checks import check_choice, check_count, check_real
+from rlcourse._results import progress_bar
 from rlcourse.envs.walker import (
     ACTIONS,
     EXACT,
@@ -116,20 +116,7 @@ _ERROR, _NEWBASE = STATES.index("error"), STATES.index("newbase")
 
 
 def _episodes(n: int, progress: bool, desc: str):
-    if not progress:
-        return range(n)
-    from tqdm.auto import trange
-
-    return trange(n, desc=desc, unit="episode", leave=False)
-
-
-def _check_real(value: Any, name: str, low: float, high: float, *, low_open: bool = False) -> float:
-    if isinstance(value, bool) or not isinstance(value, numbers.Real) or not np.isfinite(value):
-        raise ValueError(f"{name} must be a finite number; got {value!r}")
-    if value > high or value < low or (low_open and value == low):
-        interval = f"{'(' if low_open else '['}{low}, {high}]"
-        raise ValueError(f"{name} must be in {interval}; got {value!r}")
-    return float(value)
+    return progress_bar(range(n), progress, desc, unit="episode", leave=False)
 
 
 # ----------------------------------------------------------------------
@@ -176,16 +163,16 @@ class WalkerConfig:
     epsilon_decay: float = 0.99
 
     def __post_init__(self) -> None:
-        _check_choice(self.reward, REWARDS, "reward")
-        _check_choice(self.rules, RULES, "rules")
-        _check_choice(self.update, ("q_learning", "sarsa"), "update")
-        _check_choice(self.random_actions, ("all", "first5"), "random_actions")
-        _check_real(self.alpha, "alpha", 0.0, 1.0, low_open=True)
-        _check_real(self.gamma, "gamma", 0.0, 1.0)
-        _check_count(self.episodes, "episodes")
-        _check_count(self.steps, "steps")
-        _check_real(self.epsilon, "epsilon", 0.0, 1.0)
-        _check_real(self.epsilon_decay, "epsilon_decay", 0.0, 1.0)
+        check_choice(self.reward, REWARDS, "reward")
+        check_choice(self.rules, RULES, "rules")
+        check_choice(self.update, ("q_learning", "sarsa"), "update")
+        check_choice(self.random_actions, ("all", "first5"), "random_actions")
+        check_real(self.alpha, "alpha", 0.0, 1.0, low_open=True)
+        check_real(self.gamma, "gamma", 0.0, 1.0)
+        check_count(self.episodes, "episodes")
+        check_count(self.steps, "steps")
+        check_real(self.epsilon, "epsilon", 0.0, 1.0)
+        check_real(self.epsilon_decay, "epsilon_decay", 0.0, 1.0)
 
     @classmethod
     def text(cls, **changes: Any) -> WalkerConfig:
@@ -399,7 +386,7 @@ class WalkerTables:
         return 360 * (int(theta1) % 360) + int(theta2) % 360
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def _grid() -> tuple[np.ndarray, ...]:
     t1, t2 = np.divmod(np.arange(_N_POSES), 360)
     hip, foot = forward_kinematics(t1, t2, degrees=True)
@@ -410,7 +397,7 @@ def _grid() -> tuple[np.ndarray, ...]:
     return attempt, mirror, hip, foot
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def _moves(rules: str) -> tuple[np.ndarray, ...]:
     """Pose tests and the (pose, action) transition tables of a rule set."""
     attempt, mirror, hip, foot = _grid()
@@ -429,7 +416,7 @@ def _moves(rules: str) -> tuple[np.ndarray, ...]:
     return illegal, new_base, next_pose.astype(np.int32), next_state
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def walker_tables(rules: str = "text", reward: str = "eq13_first_time") -> WalkerTables:
     """The walker's pose outcomes on the integer-degree grid (cached).
 
@@ -451,8 +438,8 @@ def walker_tables(rules: str = "text", reward: str = "eq13_first_time") -> Walke
     >>> int(walker_tables("text").illegal.sum()), int(walker_tables("code").illegal.sum())
     (121229, 125811)
     """
-    rules = _check_choice(rules, RULES, "rules")
-    reward = _check_choice(reward, REWARDS, "reward")
+    rules = check_choice(rules, RULES, "rules")
+    reward = check_choice(reward, REWARDS, "reward")
     attempt, mirror, hip, foot = _grid()
     illegal, new_base, next_pose, next_state = _moves(rules)
     hip_x, foot_x = hip[:, 0].copy(), foot[:, 0].copy()
@@ -460,8 +447,20 @@ def walker_tables(rules: str = "text", reward: str = "eq13_first_time") -> Walke
     step_reward = np.where(illegal, -1.0, np.where(new_base, new_base_reward(reward), shaping))
     first_time = ~illegal & ~new_base & (reward in ("eq13_first_time", "matlab"))
     advance = np.where(new_base, foot_x, 0.0)
-    arrays = [attempt, mirror, hip_x, foot_x, illegal, new_base, shaping, step_reward, first_time, advance,
-              next_pose, next_state]
+    arrays = [
+        attempt,
+        mirror,
+        hip_x,
+        foot_x,
+        illegal,
+        new_base,
+        shaping,
+        step_reward,
+        first_time,
+        advance,
+        next_pose,
+        next_state,
+    ]
     for arr in arrays:
         arr.flags.writeable = False
     return WalkerTables(*arrays, rules=rules, reward=reward)
@@ -472,9 +471,7 @@ def walker_tables(rules: str = "text", reward: str = "eq13_first_time") -> Walke
 # ----------------------------------------------------------------------
 
 
-def learn_walker_lanes(
-    configs: Sequence[WalkerConfig], seeds: Sequence[int], *, progress: bool = True
-) -> WalkerLanes:
+def learn_walker_lanes(configs: Sequence[WalkerConfig], seeds: Sequence[int], *, progress: bool = True) -> WalkerLanes:
     """Many runs of :func:`learn_walker` at once, as lanes of numpy arrays.
 
     Lane ``i`` is ``learn_walker(configs[i], seed=seeds[i])``, bit for bit
@@ -675,7 +672,7 @@ class StudyResult:
     def totals(self, alpha: float, gamma: float) -> np.ndarray:
         """Totals of all trials of one setting, shape ``(trials, episodes)``."""
         j = self.settings.index((float(alpha), float(gamma)))
-        return self.lanes.totals[j * self.trials:(j + 1) * self.trials]
+        return self.lanes.totals[j * self.trials : (j + 1) * self.trials]
 
 
 def convergence_study(
@@ -724,8 +721,14 @@ def convergence_study(
     ((2, 2, 2), (1, 2, 2), ((0.25, 0.5), (0.25, 0.99)))
     """
     return convergence_studies(
-        [config], gammas=gammas, alphas=alphas, fixed_alpha=fixed_alpha, fixed_gamma=fixed_gamma,
-        trials=trials, seed=seed, progress=progress,
+        [config],
+        gammas=gammas,
+        alphas=alphas,
+        fixed_alpha=fixed_alpha,
+        fixed_gamma=fixed_gamma,
+        trials=trials,
+        seed=seed,
+        progress=progress,
     )[0]
 
 
@@ -756,13 +759,13 @@ def convergence_studies(
     configs = tuple(configs)
     if not configs or not all(isinstance(c, WalkerConfig) for c in configs):
         raise TypeError("configs must be a non-empty sequence of WalkerConfig")
-    trials = _check_count(trials, "trials")
-    gammas = tuple(_check_real(g, "gammas", 0.0, 1.0) for g in gammas)
-    alphas = tuple(_check_real(a, "alphas", 0.0, 1.0, low_open=True) for a in alphas)
+    trials = check_count(trials, "trials")
+    gammas = tuple(check_real(g, "gammas", 0.0, 1.0) for g in gammas)
+    alphas = tuple(check_real(a, "alphas", 0.0, 1.0, low_open=True) for a in alphas)
     if not gammas or not alphas:
         raise ValueError("gammas and alphas must each hold at least one value")
-    fixed_alpha = _check_real(fixed_alpha, "fixed_alpha", 0.0, 1.0, low_open=True)
-    fixed_gamma = _check_real(fixed_gamma, "fixed_gamma", 0.0, 1.0)
+    fixed_alpha = check_real(fixed_alpha, "fixed_alpha", 0.0, 1.0, low_open=True)
+    fixed_gamma = check_real(fixed_gamma, "fixed_gamma", 0.0, 1.0)
     settings: list[tuple[float, float]] = []
     for pair in [(fixed_alpha, g) for g in gammas] + [(a, fixed_gamma) for a in alphas]:
         if pair not in settings:
@@ -777,8 +780,12 @@ def convergence_studies(
     for v, config in enumerate(configs):
         sl = slice(v * per_study, (v + 1) * per_study)
         part = WalkerLanes(
-            lanes.q[sl], lanes.totals[sl], lanes.distances[sl], lanes.base_changes[sl],
-            lanes.configs[sl], lanes.seeds[sl],
+            lanes.q[sl],
+            lanes.totals[sl],
+            lanes.distances[sl],
+            lanes.base_changes[sl],
+            lanes.configs[sl],
+            lanes.seeds[sl],
         )
         by_setting = part.totals.reshape(len(settings), trials, -1)
         discount = np.stack([by_setting[settings.index((fixed_alpha, g))] for g in gammas])
@@ -850,7 +857,7 @@ def greedy_walk(q: Any, config: WalkerConfig = TEXT, *, steps: int | None = None
         raise ValueError(f"q must have shape ({N_STATES}, {N_ACTIONS}); got {q.shape}")
     if not isinstance(config, WalkerConfig):
         raise TypeError(f"config must be a WalkerConfig; got {type(config).__name__}")
-    steps = config.steps if steps is None else _check_count(steps, "steps")
+    steps = config.steps if steps is None else check_count(steps, "steps")
     env = SimpleWalker(reward=config.reward, rules=config.rules)
     s, info = env.reset()
     positions = [np.stack([info["base"], info["hip"], info["foot"]])]
@@ -868,6 +875,11 @@ def greedy_walk(q: Any, config: WalkerConfig = TEXT, *, steps: int | None = None
         distances.append(info["distance"])
         changes.append(info["base_changes"])
     return WalkerWalk(
-        np.array(positions), np.array(poses), np.array(states), np.array(actions), np.array(rewards),
-        np.array(distances), np.array(changes),
+        np.array(positions),
+        np.array(poses),
+        np.array(states),
+        np.array(actions),
+        np.array(rewards),
+        np.array(distances),
+        np.array(changes),
     )

@@ -17,7 +17,7 @@ from rlcourse.grading.markers import parse_source, student_notebook
 
 FULL = 5.0  # 4 points for the backup (3 public, 1 hidden) and 1 for the letter
 
-SOLVED_BACKUP = "def bellman_backup(mdp, v):\n    P = np.array(mdp.P)\n    P[mdp.terminal] = 0\n    return mdp.R + mdp.gamma * P @ v"
+SOLVED_BACKUP = "def bellman_backup(mdp, v):\n    P = np.array(mdp.P)\n    P[mdp.terminal] = 0\n    return mdp.R + mdp.gamma * P @ v"  # noqa: E501
 #: The known mistake "bootstraps on terminal states": the public case that has a terminal state fails.
 WRONG_BACKUP = "def bellman_backup(mdp, v):\n    return mdp.R + mdp.gamma * np.array(mdp.P) @ v"
 
@@ -27,23 +27,35 @@ def source(name: str = "tiny") -> nbformat.NotebookNode:
     cells = [
         new_markdown_cell(f"# {name}: a tiny homework"),
         new_code_cell("import numpy as np\nfrom rlcourse.grading import check"),
-        new_code_cell("def bellman_backup(mdp, v):\n    ### BEGIN SOLUTION\n    ### HINT: R + gamma P v\n"
-                      "    P = np.array(mdp.P)\n    P[mdp.terminal] = 0\n    return mdp.R + mdp.gamma * P @ v\n"
-                      "    ### END SOLUTION"),
-        new_code_cell('check("hw2.bellman_backup", bellman_backup)\n### BEGIN HIDDEN TESTS\n'
-                      "from rlcourse.grading import Case, hidden_cases, make\n"
-                      'hidden_cases("hw2.bellman_backup", bellman_backup, [Case("secret", {"mdp": make("two_state"), '
-                      '"v": [1.0, 2.0]})])\n### END HIDDEN TESTS'),
-        new_code_cell('### BEGIN SOLUTION\n### STUB: answer_notation = None  # "a", "b", "c" or "d"\n'
-                      'answer_notation = "b"\n### END SOLUTION'),
-        new_code_cell('check("hw2.notation", answer_notation)\n### BEGIN HIDDEN TESTS\n'
-                      "from rlcourse.grading import Case, hidden_cases\n"
-                      'hidden_cases("hw2.notation", answer_notation, [Case("the right letter", {}, points=1, '
-                      'options={"answer": "b"})])\n### END HIDDEN TESTS'),
+        new_code_cell(
+            "def bellman_backup(mdp, v):\n    ### BEGIN SOLUTION\n    ### HINT: R + gamma P v\n"
+            "    P = np.array(mdp.P)\n    P[mdp.terminal] = 0\n    return mdp.R + mdp.gamma * P @ v\n"
+            "    ### END SOLUTION"
+        ),
+        new_code_cell(
+            'check("hw2.bellman_backup", bellman_backup)\n### BEGIN HIDDEN TESTS\n'
+            "from rlcourse.grading import Case, hidden_cases, make\n"
+            'hidden_cases("hw2.bellman_backup", bellman_backup, [Case("secret", {"mdp": make("two_state"), '
+            '"v": [1.0, 2.0]})])\n### END HIDDEN TESTS'
+        ),
+        new_code_cell(
+            '### BEGIN SOLUTION\n### STUB: answer_notation = None  # "a", "b", "c" or "d"\n'
+            'answer_notation = "b"\n### END SOLUTION'
+        ),
+        new_code_cell(
+            'check("hw2.notation", answer_notation)\n### BEGIN HIDDEN TESTS\n'
+            "from rlcourse.grading import Case, hidden_cases\n"
+            'hidden_cases("hw2.notation", answer_notation, [Case("the right letter", {}, points=1, '
+            'options={"answer": "b"})])\n### END HIDDEN TESTS'
+        ),
     ]
-    metas = [{"id": "t.setup", "kind": "setup"}, {"id": "hw2.bellman_backup", "kind": "solution"},
-             {"id": "hw2.bellman_backup.check", "kind": "check", "points": 4},
-             {"id": "hw2.notation", "kind": "solution"}, {"id": "hw2.notation.check", "kind": "check", "points": 1}]
+    metas = [
+        {"id": "t.setup", "kind": "setup"},
+        {"id": "hw2.bellman_backup", "kind": "solution"},
+        {"id": "hw2.bellman_backup.check", "kind": "check", "points": 4},
+        {"id": "hw2.notation", "kind": "solution"},
+        {"id": "hw2.notation.check", "kind": "check", "points": 1},
+    ]
     for cell, meta in zip(cells[1:], metas):
         cell.metadata["rlcourse"] = meta
     for i, cell in enumerate(cells):
@@ -58,8 +70,9 @@ def student(name: str = "tiny") -> nbformat.NotebookNode:
     return student_notebook(parse_source(source(name), f"{name}.ipynb"))
 
 
-def answered(name: str = "tiny", backup: str | None = None, letter: str | None = None,
-             extra: str | None = None) -> nbformat.NotebookNode:
+def answered(
+    name: str = "tiny", backup: str | None = None, letter: str | None = None, extra: str | None = None
+) -> nbformat.NotebookNode:
     """The student notebook with these answers (None: left blank) and an extra code cell at the end."""
     nb = student(name)
     for cell in nb.cells:

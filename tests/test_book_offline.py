@@ -74,8 +74,14 @@ def chapter_pages() -> list[Path]:
 
 
 #: What only the instructor's sources contain (exercises/source/: solutions and hidden tests).
-SOURCE_ONLY = ("BEGIN SOLUTION", "END SOLUTION", "BEGIN HIDDEN TESTS", "END HIDDEN TESTS", "hidden_cases(",
-               "exercises/source")
+SOURCE_ONLY = (
+    "BEGIN SOLUTION",
+    "END SOLUTION",
+    "BEGIN HIDDEN TESTS",
+    "END HIDDEN TESTS",
+    "hidden_cases(",
+    "exercises/source",
+)
 HOMEWORK = ("hw2_mdp", "hw3_rl", "walker_project")
 
 

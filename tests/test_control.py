@@ -12,8 +12,8 @@ from gymnasium.wrappers import TimeLimit, TransformReward
 import rlcourse.envs  # noqa: F401  (registers rlcourse/GridWorld-v0)
 from rlcourse.control import QUANTILE_LEVELS, q_learning, run_seeds, sarsa
 from rlcourse.dp import is_greedy, optimal_actions, value_iteration
-from rlcourse.envs import GridWorld
-from rlcourse.policies import epsilon_greedy, epsilon_greedy_probabilities, greedy_action, start_run
+from rlcourse.policies import epsilon_greedy, epsilon_greedy_probabilities, greedy_action
+from rlcourse.runs import start_run
 from rlcourse.schedules import Schedule, as_schedule, constant, exponential, inverse_time, visit_count
 
 LEARNERS = [q_learning, sarsa]
@@ -170,8 +170,16 @@ def test_a_time_limit_is_not_a_terminal_state(learner):
 
 @pytest.mark.parametrize("learner", ["q_learning", "sarsa"])
 def test_the_vectorised_learner_also_bootstraps_through_time_limits(learner):
-    runs = run_seeds(learner, lambda: TimeLimit(one_state(False), max_episode_steps=3), 4, 100,
-                     alpha=0.5, gamma=0.5, epsilon=0.0, progress=False)
+    runs = run_seeds(
+        learner,
+        lambda: TimeLimit(one_state(False), max_episode_steps=3),
+        4,
+        100,
+        alpha=0.5,
+        gamma=0.5,
+        epsilon=0.0,
+        progress=False,
+    )
     assert runs.vectorised
     np.testing.assert_allclose(runs.q[:, 0, 0], 2.0, atol=1e-9)
     assert (runs.episode_lengths == 3).all() and (runs.episode_returns == 3.0).all()
@@ -208,8 +216,12 @@ def test_the_vectorised_learner_is_reproducible_from_its_seeds():
 
 @pytest.mark.parametrize(
     ("env_id", "kwargs", "S", "A"),
-    [("rlcourse/GridWorld-v0", {}, 11, 4), ("FrozenLake-v1", {"map_name": "8x8"}, 64, 4),
-     ("CliffWalking-v1", {}, 48, 4), ("Taxi-v4", {}, 500, 6)],
+    [
+        ("rlcourse/GridWorld-v0", {}, 11, 4),
+        ("FrozenLake-v1", {"map_name": "8x8"}, 64, 4),
+        ("CliffWalking-v1", {}, 48, 4),
+        ("Taxi-v4", {}, 500, 6),
+    ],
 )
 def test_works_on_the_tabular_environments(env_id, kwargs, S, A):
     env = gym.make(env_id, **kwargs)
@@ -323,8 +335,9 @@ def test_robbins_monro_partial_sums():
 
 def test_an_exponential_epsilon_schedule_reduces_exploration_per_episode():
     # epsilon_k = 0.9 ** k: in the bandit the non-greedy actions are taken only early on.
-    result = q_learning(bandit([1.0, 0.0, 0.0]), 300, alpha=0.5, gamma=0.9,
-                        epsilon=exponential(1.0, 0.9), seed=0, progress=False)
+    result = q_learning(
+        bandit([1.0, 0.0, 0.0]), 300, alpha=0.5, gamma=0.9, epsilon=exponential(1.0, 0.9), seed=0, progress=False
+    )
     expected_random = sum(0.9**k * 2 / 3 for k in range(300))  # ~6.7 non-greedy choices
     assert result.visits[0, 1:].sum() < expected_random + 4 * np.sqrt(expected_random) + 3
 
@@ -357,8 +370,9 @@ GOOD = dict(alpha=0.1, gamma=0.9, epsilon=0.1, seed=0)
         ("FrozenLake-v1", {"epsilon": 1.5}, ValueError, "epsilon must be in \\[0, 1\\]; got 1.5"),
         ("FrozenLake-v1", {"epsilon": "greedy"}, ValueError, "epsilon: unknown schedule name 'greedy'"),
         ("FrozenLake-v1", {"gamma": 1.2}, ValueError, "gamma must be in \\[0, 1\\]; got 1.2"),
-        ("FrozenLake-v1", {"seed": -1}, TypeError, "seed must be a non-negative int"),
-        ("FrozenLake-v1", {"q0": float("nan")}, ValueError, "q0 must be a finite number"),
+        ("FrozenLake-v1", {"seed": -1}, TypeError, "seed must be a numpy.random.Generator or a non-negative int seed"),
+        ("FrozenLake-v1", {"q0": float("nan")}, ValueError, "q0 must be a finite number; got nan"),
+        ("FrozenLake-v1", {"q0": "0"}, TypeError, "q0 must be a number; got '0'"),
         ("NoSuchEnv-v0", {}, gym.error.NameNotFound, "NoSuchEnv"),
         (3, {}, TypeError, "env must be a gymnasium.Env or an environment id"),
     ],
@@ -372,7 +386,7 @@ def test_bad_input_is_named(learner, env, change, error, message):
 def test_a_negative_episode_count_is_named(learner):
     with pytest.raises(ValueError, match="n_episodes must be a non-negative integer; got -5"):
         learner("FrozenLake-v1", -5, **GOOD)
-    with pytest.raises(TypeError, match="n_episodes must be a non-negative integer; got 2.5"):
+    with pytest.raises(ValueError, match="n_episodes must be a non-negative integer; got 2.5"):
         learner("FrozenLake-v1", 2.5, **GOOD)
     assert learner("FrozenLake-v1", 0, **GOOD).episode_returns.shape == (0,)
 

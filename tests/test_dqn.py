@@ -4,6 +4,8 @@ and every error path."""
 
 from __future__ import annotations
 
+import dataclasses
+
 import gymnasium as gym
 import numpy as np
 import pytest
@@ -205,8 +207,13 @@ def test_td_gradient_matches_finite_differences_with_the_target_held_fixed(loss)
     rng = np.random.default_rng(0)
     net = nn.init_mlp([3, 6, 4], rng=1)
     target = nn.init_mlp([3, 6, 4], rng=2)
-    batch = Transitions(rng.normal(size=(5, 3)), rng.integers(0, 4, 5), 3 * rng.normal(size=5),
-                        rng.normal(size=(5, 3)), np.array([False, True, False, False, True]))
+    batch = Transitions(
+        rng.normal(size=(5, 3)),
+        rng.integers(0, 4, 5),
+        3 * rng.normal(size=5),
+        rng.normal(size=(5, 3)),
+        np.array([False, True, False, False, True]),
+    )
     _, grads = td_loss_and_gradients(net, target, batch, 0.9, loss)
     theta = net.flat_params()
     numeric = np.zeros_like(theta)
@@ -261,8 +268,17 @@ def test_without_target_network_there_is_none():
 # Bootstrap on terminated, never on truncated
 # ----------------------------------------------------------------------
 
-BOOTSTRAP = dict(total_steps=3000, gamma=0.5, hidden=(16,), lr=3e-3, learning_starts=100, target_update=100,
-                 epsilon_decay_steps=100, epsilon_end=0.5, replay_capacity=1000)  # off-policy: try both actions often
+BOOTSTRAP = dict(
+    total_steps=3000,
+    gamma=0.5,
+    hidden=(16,),
+    lr=3e-3,
+    learning_starts=100,
+    target_update=100,
+    epsilon_decay_steps=100,
+    epsilon_end=0.5,
+    replay_capacity=1000,
+)  # off-policy: try both actions often
 
 
 @pytest.mark.parametrize("replay", [True, False])
@@ -341,7 +357,7 @@ def test_result_arrays_are_frozen():
     result = dqn(gym.make("CartPole-v1"), DQNConfig(total_steps=100, **TINY), seed=0, progress=False)
     with pytest.raises(ValueError):
         result.losses[0] = 0.0
-    with pytest.raises(Exception):
+    with pytest.raises(dataclasses.FrozenInstanceError):
         result.steps = 3
 
 
@@ -380,7 +396,9 @@ def test_multidimensional_box_is_a_value_error():
 
 
 def test_wrong_observation_shape_from_the_env_is_a_value_error():
-    with pytest.raises(ValueError, match=r"env.step\(\) returned an observation of shape \(2,\); its observation space says \(3,\)"):
+    with pytest.raises(
+        ValueError, match=r"env.step\(\) returned an observation of shape \(2,\); its observation space says \(3,\)"
+    ):
         dqn(BadObsEnv(shape=(2,)), DQNConfig(total_steps=5, **TINY), seed=0, progress=False)
 
 
@@ -394,48 +412,50 @@ def test_not_an_env_config_or_seed():
         dqn("CartPole-v1", seed=0)
     with pytest.raises(TypeError, match="config must be a DQNConfig"):
         dqn(gym.make("CartPole-v1"), {"gamma": 0.9}, seed=0)
-    with pytest.raises(TypeError, match="seed must be a numpy.random.Generator or an int"):
+    with pytest.raises(
+        TypeError, match="seed must be a numpy.random.Generator or a non-negative int seed .*; got 'zero'"
+    ):
         dqn(gym.make("CartPole-v1"), DQNConfig(total_steps=5), seed="zero")
 
 
 @pytest.mark.parametrize(
-    ("field", "value", "message"),
+    ("field", "value", "error", "message"),
     [
-        ("gamma", 1.5, r"gamma must be in \[0, 1\]"),
-        ("lr", 0.0, "lr must be a positive number"),
-        ("total_steps", 0, "total_steps must be an integer >= 1"),
-        ("batch_size", 0, "batch_size must be an integer >= 1"),
-        ("replay_capacity", -1, "replay_capacity must be an integer >= 1"),
-        ("target_update", 0, "target_update must be an integer >= 1"),
-        ("learning_starts", -1, "learning_starts must be an integer >= 0"),
-        ("train_every", 2.5, "train_every must be an integer >= 1"),
-        ("epsilon_end", 1.2, r"epsilon_end must be in \[0, 1\]"),
-        ("epsilon_decay_steps", 0, "epsilon_decay_steps must be an integer >= 1"),
-        ("loss", "l1", "loss must be 'huber' or 'mse'"),
-        ("optimizer", "rmsprop", "optimizer must be 'adam' or 'sgd'"),
-        ("hidden", (64, 0), "hidden must be positive integers"),
+        ("gamma", 1.5, ValueError, r"gamma must be in \[0, 1\]; got 1.5"),
+        ("lr", 0.0, ValueError, "lr must be a finite number > 0; got 0.0"),
+        ("total_steps", 0, ValueError, "total_steps must be an integer >= 1; got 0"),
+        ("batch_size", 0, ValueError, "batch_size must be an integer >= 1"),
+        ("replay_capacity", -1, ValueError, "replay_capacity must be an integer >= 1"),
+        ("target_update", 0, ValueError, "target_update must be an integer >= 1"),
+        ("learning_starts", -1, ValueError, "learning_starts must be a non-negative integer; got -1"),
+        ("train_every", 2.5, ValueError, "train_every must be an integer >= 1; got 2.5"),
+        ("epsilon_end", 1.2, ValueError, r"epsilon_end must be in \[0, 1\]"),
+        ("epsilon_decay_steps", 0, ValueError, "epsilon_decay_steps must be an integer >= 1"),
+        ("loss", "l1", ValueError, r"loss must be one of \['mse', 'huber'\]; got 'l1'"),
+        ("optimizer", "rmsprop", ValueError, r"optimizer must be one of \['adam', 'sgd'\]; got 'rmsprop'"),
+        ("hidden", (64, 0), ValueError, "hidden must be positive integers"),
     ],
 )
-def test_bad_config_values_are_named(field, value, message):
-    with pytest.raises(ValueError, match=f"DQNConfig.{message}"):
+def test_bad_config_values_are_named(field, value, error, message):
+    with pytest.raises(error, match=f"DQNConfig.{message}"):
         DQNConfig(**{field: value})
 
 
 def test_replay_memory_errors():
-    with pytest.raises(ValueError, match="capacity must be a positive integer"):
+    with pytest.raises(ValueError, match="capacity must be an integer >= 1"):
         ReplayMemory(0, 2)
-    with pytest.raises(ValueError, match="obs_dim must be a positive integer"):
+    with pytest.raises(ValueError, match="obs_dim must be an integer >= 1"):
         ReplayMemory(10, 0)
     memory = ReplayMemory(10, 2)
     with pytest.raises(ValueError, match="cannot sample from an empty replay memory"):
         memory.sample(4, np.random.default_rng(0))
     fill(memory, 3)
-    with pytest.raises(ValueError, match="batch_size must be a positive integer"):
+    with pytest.raises(ValueError, match="batch_size must be an integer >= 1"):
         memory.sample(0, np.random.default_rng(0))
 
 
 def test_evaluate_rejects_a_network_of_the_wrong_shape():
     with pytest.raises(ValueError, match="net maps 3 inputs to 2 outputs; the env needs 4 -> 2"):
         evaluate(gym.make("CartPole-v1"), nn.init_mlp([3, 4, 2], rng=0))
-    with pytest.raises(ValueError, match="episodes must be a positive integer"):
+    with pytest.raises(ValueError, match="episodes must be an integer >= 1"):
         evaluate(gym.make("CartPole-v1"), nn.init_mlp([4, 4, 2], rng=0), episodes=0)

@@ -60,9 +60,9 @@ def test_two_state_structure():
 
 
 def test_random_mdp_is_reproducible_and_ignores_global_state():
-    np.random.seed(0)
+    np.random.seed(0)  # noqa: NPY002 (the global state, which must not matter)
     a = random_mdp(6, 3, 42)
-    np.random.seed(1)
+    np.random.seed(1)  # noqa: NPY002
     b = random_mdp(6, 3, np.random.default_rng(42))
     np.testing.assert_array_equal(a.P, b.P)
     np.testing.assert_array_equal(a.R, b.R)
@@ -82,8 +82,13 @@ def test_random_mdp_shapes_and_support():
 @pytest.mark.parametrize(
     "args,kwargs,error,message",
     [
-        ((3, 2, None), {}, TypeError, "rng must be a numpy.random.Generator or an int seed"),
-        ((3, 2, np.random.RandomState(0)), {}, TypeError, "rng must be a numpy.random.Generator"),
+        ((3, 2, None), {}, TypeError, "rng must be a numpy.random.Generator or a non-negative int seed .*; got None"),
+        (
+            (3, 2, np.random.RandomState(0)),
+            {},
+            TypeError,
+            "rng must be a numpy.random.Generator or a non-negative int seed.*got RandomState",
+        ),
         ((0, 2, 0), {}, ValueError, "need S >= 1 and A >= 1"),
         ((3, 0, 0), {}, ValueError, "need S >= 1 and A >= 1"),
         ((3, 2, 0), {"n_successors": 4}, ValueError, "n_successors must be between 1 and S = 3"),

@@ -29,10 +29,10 @@ import threading
 import time
 from pathlib import Path
 
+import grading_tiny as tiny
 import nbformat
 import pytest
 
-import grading_tiny as tiny
 from rlcourse.cli import main
 from rlcourse.grading._cluster import ClusterError
 from rlcourse.grading.grade import GradeOptions, grade
@@ -70,8 +70,11 @@ def differences(a, b, where: str = "") -> list[str]:
 
 def assert_same_reports(reports: list[dict], reference: list[dict]) -> None:
     assert [r["submission"] for r in reports] == [r["submission"] for r in reference]
-    found = [f"{r['submission']}{d}" for r, ref in zip(reports, reference)
-             for d in differences(without_timings(r), without_timings(ref))]
+    found = [
+        f"{r['submission']}{d}"
+        for r, ref in zip(reports, reference)
+        for d in differences(without_timings(r), without_timings(ref))
+    ]
     assert not found, "\n".join(found)
 
 
@@ -99,8 +102,14 @@ def school(tmp_path_factory: pytest.TempPathFactory) -> dict:
     paths = tiny.write_class(root / "subs", SIZE, ASSIGNMENTS)
     start = time.perf_counter()
     reports = grade(paths, source, root / "jobs2", jobs=2, options=OPTIONS, progress=False, log=lambda line: None)
-    return {"root": root, "source": source, "paths": paths, "reports": reports, "out": root / "jobs2",
-            "seconds": time.perf_counter() - start}
+    return {
+        "root": root,
+        "source": source,
+        "paths": paths,
+        "reports": reports,
+        "out": root / "jobs2",
+        "seconds": time.perf_counter() - start,
+    }
 
 
 @pytest.fixture(scope="module")
@@ -110,8 +119,9 @@ def cluster():
     from distributed import Client, LocalCluster
 
     with dask.config.set({"distributed.scheduler.worker-saturation": 1.0}):
-        local = LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
-                             dashboard_address=None, silence_logs=50)
+        local = LocalCluster(
+            n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1", dashboard_address=None, silence_logs=50
+        )
     client = Client(local)
     try:
         yield client
@@ -134,8 +144,9 @@ def test_the_reference_class_has_every_kind_of_result(school) -> None:
 def test_dask_local_2_gives_the_same_reports_and_gradebook_as_jobs_2(school, tmp_path: Path, capsys) -> None:
     lines: list[str] = []
     start = time.perf_counter()
-    reports = grade(school["paths"], school["source"], tmp_path, dask="local:2", options=OPTIONS, progress=True,
-                    log=lines.append)
+    reports = grade(
+        school["paths"], school["source"], tmp_path, dask="local:2", options=OPTIONS, progress=True, log=lines.append
+    )
     seconds = time.perf_counter() - start
     print(f"\n20 submissions: --jobs 2 {school['seconds']:.1f} s, --dask local:2 {seconds:.1f} s")
     assert_same_reports(reports, school["reports"])
@@ -146,8 +157,9 @@ def test_dask_local_2_gives_the_same_reports_and_gradebook_as_jobs_2(school, tmp
     # the progress an instructor watches, and the dashboard (bokeh is not installed here: said in one line)
     assert "done 20, failed 0, running 0" in capsys.readouterr().err
     dashboard = [line for line in lines if line.startswith("Dask dashboard")]
-    assert dashboard == ["Dask dashboard: none (it needs bokeh, which is not installed: pip install bokeh)"] or \
-        dashboard[0].startswith("Dask dashboard: http://127.0.0.1:")
+    assert dashboard == [
+        "Dask dashboard: none (it needs bokeh, which is not installed: pip install bokeh)"
+    ] or dashboard[0].startswith("Dask dashboard: http://127.0.0.1:")
 
 
 def _kill_a_busy_worker(client, killed: list, delay: float = 0.5) -> None:
@@ -165,8 +177,9 @@ def _kill_a_busy_worker(client, killed: list, delay: float = 0.5) -> None:
         time.sleep(0.05)
 
 
-def test_a_submission_whose_workers_keep_dying_is_reported_failed_with_the_reason(school, cluster,
-                                                                                   tmp_path: Path) -> None:
+def test_a_submission_whose_workers_keep_dying_is_reported_failed_with_the_reason(
+    school, cluster, tmp_path: Path
+) -> None:
     """With the scheduler's allowed-failures at 0 (3 by default), the first death is the last."""
     before = cluster.run_on_scheduler(lambda dask_scheduler: dask_scheduler.allowed_failures)
     cluster.run_on_scheduler(lambda dask_scheduler: setattr(dask_scheduler, "allowed_failures", 0))
@@ -174,8 +187,15 @@ def test_a_submission_whose_workers_keep_dying_is_reported_failed_with_the_reaso
     killer = threading.Thread(target=_kill_a_busy_worker, args=(cluster, killed))
     killer.start()
     try:
-        (report,) = grade(school["paths"][:1], school["source"], tmp_path, dask=cluster.scheduler.address,
-                          options=OPTIONS, progress=False, log=lambda line: None)
+        (report,) = grade(
+            school["paths"][:1],
+            school["source"],
+            tmp_path,
+            dask=cluster.scheduler.address,
+            options=OPTIONS,
+            progress=False,
+            log=lambda line: None,
+        )
     finally:
         killer.join()
         cluster.run_on_scheduler(lambda dask_scheduler, n=before: setattr(dask_scheduler, "allowed_failures", n))
@@ -187,14 +207,30 @@ def test_a_submission_whose_workers_keep_dying_is_reported_failed_with_the_reaso
     cluster.wait_for_workers(2, timeout=60)
 
 
-def test_a_killed_run_then_resume_grades_only_the_missing_ones_even_when_a_worker_dies(school, cluster,
-                                                                                     tmp_path: Path) -> None:
+def test_a_killed_run_then_resume_grades_only_the_missing_ones_even_when_a_worker_dies(
+    school, cluster, tmp_path: Path
+) -> None:
     n = 6
     paths, reference = school["paths"][:n], school["reports"][:n]
     out = tmp_path / "out"
-    cmd = [sys.executable, "-m", "rlcourse.cli", "grade", *map(str, paths), "--source", str(school["source"]),
-           "--out", str(out), "--dask", cluster.scheduler.address, "--no-progress", "--timeout-cell", "30",
-           "--timeout-total", "120"]
+    cmd = [
+        sys.executable,
+        "-m",
+        "rlcourse.cli",
+        "grade",
+        *map(str, paths),
+        "--source",
+        str(school["source"]),
+        "--out",
+        str(out),
+        "--dask",
+        cluster.scheduler.address,
+        "--no-progress",
+        "--timeout-cell",
+        "30",
+        "--timeout-total",
+        "120",
+    ]
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, start_new_session=True)
     try:
         deadline = time.monotonic() + 300
@@ -215,16 +251,23 @@ def test_a_killed_run_then_resume_grades_only_the_missing_ones_even_when_a_worke
     lines: list[str] = []
     killer.start()
     try:
-        reports = grade(paths, school["source"], out, dask=cluster.scheduler.address, resume=True,
-                        options=OPTIONS, progress=False, log=lines.append)
+        reports = grade(
+            paths,
+            school["source"],
+            out,
+            dask=cluster.scheduler.address,
+            resume=True,
+            options=OPTIONS,
+            progress=False,
+            log=lines.append,
+        )
     finally:
         killer.join()
     # a worker died while grading: its submission was graded again on another worker
     assert killed, "no worker was seen grading"
     assert killed[0][1] not in cluster.run(os.getpid).values()  # that process is gone (its nanny started another)
     # only the missing ones were graded, each once; the reports kept were not even rewritten
-    assert f"--resume: {len(kept)} report(s) kept from an earlier run, {n - len(kept)} submission(s) graded" \
-        in lines
+    assert f"--resume: {len(kept)} report(s) kept from an earlier run, {n - len(kept)} submission(s) graded" in lines
     after = report_files(out)
     assert len(after) == n and all(after[name] == kept[name] for name in kept)
     names = [r["submission"] for r in reference]
@@ -236,8 +279,7 @@ def test_a_killed_run_then_resume_grades_only_the_missing_ones_even_when_a_worke
     cluster.wait_for_workers(2, timeout=60)
 
 
-def test_resume_grades_again_a_changed_submission_a_changed_source_and_an_edited_report(school,
-                                                                                      tmp_path: Path) -> None:
+def test_resume_grades_again_a_changed_submission_a_changed_source_and_an_edited_report(school, tmp_path: Path) -> None:
     """On this machine (--resume is not only for clusters), from a copy of the reference run."""
     root = school["root"]
     subs, source, out = tmp_path / "subs", tmp_path / "source", tmp_path / "out"
@@ -281,16 +323,31 @@ def _free_port() -> int:
         return s.getsockname()[1]
 
 
-def test_an_unreachable_scheduler_is_a_clear_error_at_once_and_nothing_is_written(school, tmp_path: Path,
-                                                                                 capsys) -> None:
+def test_an_unreachable_scheduler_is_a_clear_error_at_once_and_nothing_is_written(
+    school, tmp_path: Path, capsys
+) -> None:
     out = tmp_path / "out"
     address = f"tcp://127.0.0.1:{_free_port()}"
     start = time.monotonic()
     with pytest.raises(ClusterError, match=rf"cannot reach the Dask scheduler at {address} \(ConnectionRefused"):
         grade(school["paths"][:2], school["source"], out, dask=address, options=OPTIONS, progress=False)
     assert time.monotonic() - start < 30
-    assert main(["grade", *map(str, school["paths"][:2]), "--source", str(school["source"]), "--out", str(out),
-                 "--dask", address, "--no-progress"]) == 2
+    assert (
+        main(
+            [
+                "grade",
+                *map(str, school["paths"][:2]),
+                "--source",
+                str(school["source"]),
+                "--out",
+                str(out),
+                "--dask",
+                address,
+                "--no-progress",
+            ]
+        )
+        == 2
+    )
     assert "is `dask scheduler` running there" in capsys.readouterr().err
     assert not out.exists()
 
@@ -303,8 +360,11 @@ def test_bad_dask_arguments(school, tmp_path: Path, monkeypatch) -> None:
     with pytest.raises(ValueError, match="--jobs and --dask: give one"):
         grade(school["paths"][:1], school["source"], tmp_path, dask="local:2", jobs=2, progress=False)
     monkeypatch.setitem(sys.modules, "distributed", None)  # as where Dask is not installed
-    with pytest.raises(ClusterError, match=r'--dask needs Dask distributed \(distributed is missing\): '
-                                           r'pip install "rlcourse\[cluster\]"'):
+    with pytest.raises(
+        ClusterError,
+        match=r"--dask needs Dask distributed \(distributed is missing\): "
+        r'pip install "rlcourse\[cluster\]"',
+    ):
         grade(school["paths"][:1], school["source"], tmp_path, dask="local:2", progress=False)
     assert list(tmp_path.iterdir()) == []
 
@@ -313,23 +373,41 @@ def test_workers_with_another_rlcourse_or_none_are_refused(school, cluster, tmp_
     import rlcourse
 
     first, second = sorted(cluster.nthreads())
-    cluster.run(exec, "import rlcourse; rlcourse._real_version = rlcourse.__version__; "
-                      "rlcourse.__version__ = '0.0.1'", workers=[first])
-    cluster.run(exec, "import sys; sys._rlcourse = sys.modules['rlcourse']; sys.modules['rlcourse'] = None",
-                workers=[second])
+    cluster.run(
+        exec,
+        "import rlcourse; rlcourse._real_version = rlcourse.__version__; rlcourse.__version__ = '0.0.1'",
+        workers=[first],
+    )
+    cluster.run(
+        exec, "import sys; sys._rlcourse = sys.modules['rlcourse']; sys.modules['rlcourse'] = None", workers=[second]
+    )
     out = tmp_path / "out"
     try:
         with pytest.raises(ClusterError) as refused:
-            grade(school["paths"][:2], school["source"], out, dask=cluster.scheduler.address, options=OPTIONS,
-                  progress=False)
+            grade(
+                school["paths"][:2],
+                school["source"],
+                out,
+                dask=cluster.scheduler.address,
+                options=OPTIONS,
+                progress=False,
+            )
     finally:
         cluster.run(exec, "import rlcourse; rlcourse.__version__ = rlcourse._real_version", workers=[first])
         cluster.run(exec, "import sys; sys.modules['rlcourse'] = sys._rlcourse", workers=[second])
     message = str(refused.value)
     assert message.startswith("refused: ")
-    assert f"worker {first} (" in message and f"rlcourse 0.0.1 found, this grader has {rlcourse.__version__}; " \
-        f"install rlcourse=={rlcourse.__version__} there" in message
-    assert f"worker {second} (" in message and "rlcourse is not installed or cannot be imported " \
-        "(ModuleNotFoundError: import of rlcourse halted; None in sys.modules)" in message
+    assert (
+        f"worker {first} (" in message
+        and f"rlcourse 0.0.1 found, this grader has {rlcourse.__version__}; "
+        f"install rlcourse=={rlcourse.__version__} there"
+        in message
+    )
+    assert (
+        f"worker {second} (" in message
+        and "rlcourse is not installed or cannot be imported "
+        "(ModuleNotFoundError: import of rlcourse halted; None in sys.modules)"
+        in message
+    )
     assert message.endswith("nothing was graded")
     assert not out.exists()

@@ -26,10 +26,10 @@ import sysconfig
 import zipfile
 from pathlib import Path
 
+import grading_tiny as tiny
 import nbformat
 import pytest
 
-import grading_tiny as tiny
 from rlcourse.cli import main
 from rlcourse.grading import gradescope
 
@@ -77,13 +77,20 @@ def test_the_bundle_holds_the_scripts_the_source_and_this_rlcourse(bundle: Path,
         config = json.loads(zf.read(gradescope.CONFIG))
         wheel = zf.read(f"rlcourse-{rlcourse.__version__}-py3-none-any.whl")
         source = zf.read("tiny.ipynb")
-    assert names == ["setup.sh", "run_autograder", "tiny.ipynb", f"rlcourse-{rlcourse.__version__}-py3-none-any.whl",
-                     gradescope.CONFIG]
+    assert names == [
+        "setup.sh",
+        "run_autograder",
+        "tiny.ipynb",
+        f"rlcourse-{rlcourse.__version__}-py3-none-any.whl",
+        gradescope.CONFIG,
+    ]
     assert modes["setup.sh"] == modes["run_autograder"] == 0o755
     assert f'pip install "$HERE/rlcourse-{rlcourse.__version__}-py3-none-any.whl[grade]"' in setup
-    assert config == {"assignment": "tiny", "rlcourse": rlcourse.__version__,
-                      "options": {"timeout_cell": 60.0, "timeout_total": 120.0, "memory_limit_mb": 2048,
-                                  "assignment": "tiny"}}
+    assert config == {
+        "assignment": "tiny",
+        "rlcourse": rlcourse.__version__,
+        "options": {"timeout_cell": 60.0, "timeout_total": 120.0, "memory_limit_mb": 2048, "assignment": "tiny"},
+    }
     assert "### BEGIN HIDDEN TESTS" in source.decode()  # the source notebook, hidden tests and all
     # the wheel: every file of the installed package, with a RECORD that pip checks
     package = Path(rlcourse.__file__).parent
@@ -96,14 +103,21 @@ def test_the_bundle_holds_the_scripts_the_source_and_this_rlcourse(bundle: Path,
             if digest:
                 data = whl.read(name)
                 assert digest == "sha256=" + base64.urlsafe_b64encode(hashlib.sha256(data).digest()).rstrip(
-                    b"=").decode() and int(size) == len(data)
+                    b"="
+                ).decode() and int(size) == len(data)
         metadata = whl.read(f"rlcourse-{rlcourse.__version__}.dist-info/METADATA").decode()
-    assert {p.relative_to(package).as_posix() for p in package.rglob("*.py")} == \
-        {n.removeprefix("rlcourse/") for n in inside if n.startswith("rlcourse/")}
+    assert {p.relative_to(package).as_posix() for p in package.rglob("*.py")} == {
+        n.removeprefix("rlcourse/") for n in inside if n.startswith("rlcourse/")
+    }
     assert f"Version: {rlcourse.__version__}" in metadata and "Provides-Extra: grade" in metadata
     # the same inputs give the same bundle, byte for byte
-    again = gradescope.build(bundle.parent / "source" / "tiny.ipynb", tmp_path / "again.zip", timeout_total=120,
-                             check=False, log=lambda line: None)
+    again = gradescope.build(
+        bundle.parent / "source" / "tiny.ipynb",
+        tmp_path / "again.zip",
+        timeout_total=120,
+        check=False,
+        log=lambda line: None,
+    )
     assert again.read_bytes() == bundle.read_bytes()
 
 
@@ -114,14 +128,26 @@ def test_setup_installs_the_bundled_rlcourse_and_run_autograder_grades(bundle: P
     unpack(bundle, root / "source")
     venv = layered_venv(tmp_path / "venv")
     env = {k: v for k, v in os.environ.items() if not k.startswith("PIP_")}
-    env.update(RLCOURSE_VENV=str(venv), AUTOGRADER_ROOT=str(root), PIP_NO_INDEX="1",
-               PIP_DISABLE_PIP_VERSION_CHECK="1", PIP_NO_COMPILE="1")
-    setup = subprocess.run(["bash", str(root / "source" / "setup.sh")], env=env, cwd=root / "source",
-                           capture_output=True, text=True)
+    env.update(
+        RLCOURSE_VENV=str(venv),
+        AUTOGRADER_ROOT=str(root),
+        PIP_NO_INDEX="1",
+        PIP_DISABLE_PIP_VERSION_CHECK="1",
+        PIP_NO_COMPILE="1",
+    )
+    setup = subprocess.run(
+        ["bash", str(root / "source" / "setup.sh")], env=env, cwd=root / "source", capture_output=True, text=True
+    )
     assert setup.returncode == 0, setup.stdout + setup.stderr
     assert f"Successfully installed rlcourse-{rlcourse.__version__}" in setup.stdout
-    where = subprocess.run([str(venv / "bin" / "python"), "-c", "import rlcourse; print(rlcourse.__file__)"],
-                           cwd=tmp_path, env=env, capture_output=True, text=True, check=True).stdout.strip()
+    where = subprocess.run(
+        [str(venv / "bin" / "python"), "-c", "import rlcourse; print(rlcourse.__file__)"],
+        cwd=tmp_path,
+        env=env,
+        capture_output=True,
+        text=True,
+        check=True,
+    ).stdout.strip()
     assert Path(where).is_relative_to(venv) and "_project_packages" not in where  # the wheel's, not the project's
 
     def run(notebook: nbformat.NotebookNode, file_name: str) -> dict:
@@ -129,8 +155,9 @@ def test_setup_installs_the_bundled_rlcourse_and_run_autograder_grades(bundle: P
             shutil.rmtree(root / folder, ignore_errors=True)
             (root / folder).mkdir()
         nbformat.write(notebook, root / "submission" / file_name)
-        done = subprocess.run([str(root / "source" / "run_autograder")], env=env, cwd=root, capture_output=True,
-                              text=True)
+        done = subprocess.run(
+            [str(root / "source" / "run_autograder")], env=env, cwd=root, capture_output=True, text=True
+        )
         assert done.returncode == 0, done.stdout + done.stderr
         return json.loads((root / "results" / "results.json").read_text())
 
@@ -165,8 +192,7 @@ def test_run_autograder_without_the_notebook_says_what_to_upload(bundle: Path, t
     assert results["output"].endswith("Notebooks found in the submission: a.ipynb, b.ipynb.")
 
 
-def test_gradescope_refuses_a_wrong_solution_a_missing_source_and_overwriting_a_file(tmp_path: Path,
-                                                                                    capsys) -> None:
+def test_gradescope_refuses_a_wrong_solution_a_missing_source_and_overwriting_a_file(tmp_path: Path, capsys) -> None:
     nb = tiny.source()
     nb.cells[2].source = nb.cells[2].source.replace("P[mdp.terminal] = 0", "P[mdp.terminal] = 1")
     (tmp_path / "src").mkdir()

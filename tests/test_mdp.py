@@ -161,8 +161,9 @@ def test_costs_take_the_discount_by_name():
     by_letter = TabularMDP.from_costs(base.P, g, alpha=0.8)
     assert by_name.gamma == by_letter.gamma == 0.8
     np.testing.assert_array_equal(by_name.R, by_letter.R)
-    np.testing.assert_allclose(value_iteration(by_name, tol=1e-12).v, value_iteration(by_letter, tol=1e-12).v,
-                               rtol=0, atol=0)
+    np.testing.assert_allclose(
+        value_iteration(by_name, tol=1e-12).v, value_iteration(by_letter, tol=1e-12).v, rtol=0, atol=0
+    )
     assert TabularMDP.from_costs(base.P, g, alpha=0.8, discount=0.8).gamma == 0.8  # the same value twice is fine
 
 
@@ -180,7 +181,9 @@ def test_costs_need_exactly_one_discount():
 
 
 def test_P_must_be_three_dimensional():
-    with pytest.raises(ValueError, match=re.escape("P must be a 3-D array P[s, a, s'] of shape (S, A, S); got shape (2, 2)")):
+    with pytest.raises(
+        ValueError, match=re.escape("P must be a 3-D array P[s, a, s'] of shape (S, A, S); got shape (2, 2)")
+    ):
         make(P=np.eye(2))
 
 
@@ -205,7 +208,9 @@ def test_R_shape_must_match_P():
 
 
 def test_terminal_shape():
-    with pytest.raises(ValueError, match=re.escape("terminal must be a boolean mask of shape (S,) = (2,); got shape (3,)")):
+    with pytest.raises(
+        ValueError, match=re.escape("terminal must be a boolean mask of shape (S,) = (2,); got shape (3,)")
+    ):
         make(terminal=[True, False, False])
 
 
@@ -280,7 +285,7 @@ def test_gamma_outside_unit_interval(gamma):
 
 
 def test_gamma_must_be_a_number():
-    with pytest.raises(ValueError, match="gamma must be a number"):
+    with pytest.raises(TypeError, match="gamma must be a number; got 'high'"):
         make(gamma="high")
 
 

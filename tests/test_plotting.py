@@ -29,8 +29,9 @@ def texts(fig):
 
 def test_value_grid_figure(solved):
     mdp, result = solved
-    fig = plot_value_grid(result.v, mdp.state_labels, policy=result.policy, terminal=mdp.terminal, fmt=".3f",
-                          title="4x3")
+    fig = plot_value_grid(
+        result.v, mdp.state_labels, policy=result.policy, terminal=mdp.terminal, fmt=".3f", title="4x3"
+    )
     assert isinstance(fig, Figure)
     assert repr(fig) == "<Figure size 640x480 with 2 Axes>"
     assert tuple(fig.get_size_inches()) == FIGSIZE
@@ -103,8 +104,9 @@ def test_frozen_lake_with_its_own_coordinates():
     mdp = TabularMDP.from_gymnasium(env, gamma=0.9)
     result = value_iteration(mdp)
     labels = [(s % 4 + 1, 4 - s // 4) for s in range(16)]  # row 0 of the map is the top
-    fig = plot_value_grid(result.v, labels, policy=result.policy, terminal=mdp.terminal,
-                          action_labels=["left", "down", "right", "up"])
+    fig = plot_value_grid(
+        result.v, labels, policy=result.policy, terminal=mdp.terminal, action_labels=["left", "down", "right", "up"]
+    )
     assert len(fig.axes[0].texts) == 16
 
 
@@ -183,7 +185,7 @@ def test_moving_average_is_the_mean_of_each_window():
 
     x = np.random.default_rng(0).normal(size=(3, 40))
     for window in (1, 7, 40):
-        expected = np.array([[row[k:k + window].mean() for k in range(40 - window + 1)] for row in x])
+        expected = np.array([[row[k : k + window].mean() for k in range(40 - window + 1)] for row in x])
         np.testing.assert_allclose(moving_average(x, window), expected, rtol=1e-12, atol=1e-12)
     for bad in (0, 41, 2.5, True):
         with pytest.raises(ValueError, match="window must be an integer from 1 to 40"):

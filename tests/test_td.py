@@ -58,8 +58,11 @@ def test_td_update_works_elementwise_on_arrays():
 
 @pytest.mark.parametrize(
     ("alpha", "gamma", "message"),
-    [(0.0, 1.0, "alpha must be in \\(0, 1\\]; got 0.0"), (1.5, 1.0, "alpha must be in \\(0, 1\\]; got 1.5"),
-     (0.1, 1.1, "gamma must be in \\[0, 1\\]; got 1.1")],
+    [
+        (0.0, 1.0, "alpha must be in \\(0, 1\\]; got 0.0"),
+        (1.5, 1.0, "alpha must be in \\(0, 1\\]; got 1.5"),
+        (0.1, 1.1, "gamma must be in \\[0, 1\\]; got 1.1"),
+    ],
 )
 def test_td_update_rejects_bad_step_sizes(alpha, gamma, message):
     with pytest.raises(ValueError, match=message):
@@ -136,7 +139,7 @@ def test_bad_arguments():
         td0_policy_evaluation(env, pi, 1, alpha=0.1, gamma=-0.5, seed=0)
     with pytest.raises(ValueError, match="n_episodes must be a non-negative integer; got -3"):
         td0_policy_evaluation(env, pi, -3, alpha=0.1, seed=0)
-    with pytest.raises(TypeError, match="seed must be a non-negative int or a numpy.random.Generator"):
+    with pytest.raises(TypeError, match="seed must be a numpy.random.Generator or a non-negative int seed"):
         td0_policy_evaluation(env, pi, 1, alpha=0.1, seed="zero")
     with pytest.raises(TypeError, match="observation_space must be Discrete"):
         td0_policy_evaluation("CartPole-v1", np.zeros(1, dtype=int), 1, alpha=0.1, seed=0)

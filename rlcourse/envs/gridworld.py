@@ -174,8 +174,7 @@ class GridWorld(gym.Env):
                 a: (
                     [(1.0, s, float(model.r_s[s]), True)]
                     if model.terminal[s]
-                    else [(float(p), int(t), float(model.r_s[s]), False)
-                          for t, p in enumerate(model.P[s, a]) if p > 0]
+                    else [(float(p), int(t), float(model.r_s[s]), False) for t, p in enumerate(model.P[s, a]) if p > 0]
                 )
                 for a in range(len(ACTIONS))
             }
@@ -184,7 +183,9 @@ class GridWorld(gym.Env):
         # What Generator.choice(n, p=p) builds from p on every call, built once: the same draw is then
         # one uniform number and a search (the step costs a third as much; test_gridworld checks the bits).
         self._start_cdf = _cdf(model.initial)
-        self._outcome_cdfs = {(s, a): _cdf([o[0] for o in outs]) for s, acts in self.P.items() for a, outs in acts.items()}
+        self._outcome_cdfs = {
+            (s, a): _cdf([o[0] for o in outs]) for s, acts in self.P.items() for a, outs in acts.items()
+        }
         self.s: int | None = None
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
@@ -255,7 +256,7 @@ class GridWorld(gym.Env):
                     color = self.colors["good" if self.terminals[char] >= 0 else "bad"]
                 else:
                     continue
-                image[char_row * c:(char_row + 1) * c, char_col * c:(char_col + 1) * c] = color
+                image[char_row * c : (char_row + 1) * c, char_col * c : (char_col + 1) * c] = color
         image[::c, :] = self.colors["grid"]
         image[:, ::c] = self.colors["grid"]
         image[-1, :] = self.colors["grid"]
@@ -265,7 +266,7 @@ class GridWorld(gym.Env):
             y0, x0 = (model.height - row) * c, (col - 1) * c
             yy, xx = np.mgrid[0:c, 0:c]
             disc = (yy - c / 2 + 0.5) ** 2 + (xx - c / 2 + 0.5) ** 2 <= (0.3 * c) ** 2
-            image[y0:y0 + c, x0:x0 + c][disc] = self.colors["agent"]
+            image[y0 : y0 + c, x0 : x0 + c][disc] = self.colors["agent"]
         return image
 
 

@@ -63,8 +63,9 @@ def need_dask() -> None:
     try:
         import distributed  # noqa: F401
     except ImportError as err:
-        raise ClusterError(f"--dask needs Dask distributed ({err.name} is missing): {INSTALL} "
-                           '(or pip install "dask[distributed]")') from None
+        raise ClusterError(
+            f'--dask needs Dask distributed ({err.name} is missing): {INSTALL} (or pip install "dask[distributed]")'
+        ) from None
 
 
 def parse(spec: str) -> tuple[str, int | str]:
@@ -92,7 +93,11 @@ def parse(spec: str) -> tuple[str, int | str]:
         need_dask()
         return "local", n
     parts = urlsplit(spec if "://" in spec else f"tcp://{spec}")
-    if parts.scheme not in ("tcp", "tls", "ws", "wss", "inproc", "ucx") or not parts.hostname and parts.scheme != "inproc":
+    if (
+        parts.scheme not in ("tcp", "tls", "ws", "wss", "inproc", "ucx")
+        or not parts.hostname
+        and parts.scheme != "inproc"
+    ):
         raise ValueError(f"--dask takes a scheduler's address (tcp://host:8786) or local:N; got {spec!r}")
     need_dask()
     return "address", spec if "://" in spec else f"tcp://{spec}"
@@ -108,9 +113,11 @@ def _reachable(address: str, timeout: float) -> None:
         with socket.create_connection((parts.hostname, port), timeout=min(timeout, 10.0)):
             pass
     except (OSError, ValueError) as err:
-        raise ClusterError(f"cannot reach the Dask scheduler at {address} ({type(err).__name__}: {err}); is "
-                           "`dask scheduler` running there, and is its port open to this machine? "
-                           "Nothing was graded") from None
+        raise ClusterError(
+            f"cannot reach the Dask scheduler at {address} ({type(err).__name__}: {err}); is "
+            "`dask scheduler` running there, and is its port open to this machine? "
+            "Nothing was graded"
+        ) from None
 
 
 @contextmanager
@@ -130,17 +137,24 @@ def connect(spec: str, *, timeout: float, log: Callable[[str], None]):
             # one submission per worker process at a time, none queued on a worker (a worker that dies
             # loses only the one it was grading)
             with dask.config.set({"distributed.scheduler.worker-saturation": 1.0}):
-                cluster = LocalCluster(n_workers=int(value), threads_per_worker=1, processes=True, host="127.0.0.1",
-                                       dashboard_address="127.0.0.1:8787" if bokeh else None,
-                                       silence_logs=logging.ERROR)
+                cluster = LocalCluster(
+                    n_workers=int(value),
+                    threads_per_worker=1,
+                    processes=True,
+                    host="127.0.0.1",
+                    dashboard_address="127.0.0.1:8787" if bokeh else None,
+                    silence_logs=logging.ERROR,
+                )
             client = Client(cluster, timeout=timeout)
         else:
             _reachable(str(value), timeout)
             try:
                 client = Client(str(value), timeout=timeout)
             except (OSError, TimeoutError) as err:
-                raise ClusterError(f"cannot connect to the Dask scheduler at {value} within {timeout:g} s "
-                                   f"({type(err).__name__}: {err}); nothing was graded") from None
+                raise ClusterError(
+                    f"cannot connect to the Dask scheduler at {value} within {timeout:g} s "
+                    f"({type(err).__name__}: {err}); nothing was graded"
+                ) from None
         try:
             yield client
         finally:
@@ -152,7 +166,7 @@ def connect(spec: str, *, timeout: float, log: Callable[[str], None]):
 
 #: Run on every worker by :func:`check_workers`.  It is shipped as code (defined here from source, in no
 #: importable module, so that cloudpickle sends it by value): a worker without rlcourse can still run it.
-_PROBE = '''
+_PROBE = """
 def rlcourse_probe():
     import importlib.util, platform, sys
     info = {"python": platform.python_version(), "host": platform.node()}
@@ -167,7 +181,7 @@ def rlcourse_probe():
     from rlcourse.grading import _sandbox
     info["bwrap"] = _sandbox.bwrap_problem()
     return info
-'''
+"""
 
 
 def _probe() -> Callable[[], dict]:
@@ -188,32 +202,43 @@ def check_workers(client: Any, *, sandbox: str, timeout: float, log: Callable[[s
     try:
         client.wait_for_workers(1, timeout=timeout)
     except (TimeoutError, OSError):
-        raise ClusterError(f"the Dask scheduler has no workers (waited {timeout:g} s): start some with "
-                           "`dask worker SCHEDULER_ADDRESS --nthreads 1`; nothing was graded") from None
+        raise ClusterError(
+            f"the Dask scheduler has no workers (waited {timeout:g} s): start some with "
+            "`dask worker SCHEDULER_ADDRESS --nthreads 1`; nothing was graded"
+        ) from None
     found = client.run(_probe(), on_error="return")
     problems, no_sandbox = [], []
     for worker, info in sorted(found.items()):
         if isinstance(info, BaseException):
             problems.append(f"worker {worker}: the version check failed ({type(info).__name__}: {info})")
         elif info.get("rlcourse") is None:
-            problems.append(f"worker {worker} ({info.get('host')}): rlcourse is not installed or cannot be "
-                            f"imported ({info.get('error')}); install rlcourse=={rlcourse.__version__} there")
+            problems.append(
+                f"worker {worker} ({info.get('host')}): rlcourse is not installed or cannot be "
+                f"imported ({info.get('error')}); install rlcourse=={rlcourse.__version__} there"
+            )
         elif info["rlcourse"] != rlcourse.__version__:
-            problems.append(f"worker {worker} ({info.get('host')}): rlcourse {info['rlcourse']} found, this "
-                            f"grader has {rlcourse.__version__}; install rlcourse=={rlcourse.__version__} there")
+            problems.append(
+                f"worker {worker} ({info.get('host')}): rlcourse {info['rlcourse']} found, this "
+                f"grader has {rlcourse.__version__}; install rlcourse=={rlcourse.__version__} there"
+            )
         elif not info.get("grade"):
-            problems.append(f"worker {worker} ({info.get('host')}): the grade extra is missing "
-                            '(nbformat, nbclient, ipykernel): pip install "rlcourse[grade]" there')
+            problems.append(
+                f"worker {worker} ({info.get('host')}): the grade extra is missing "
+                '(nbformat, nbclient, ipykernel): pip install "rlcourse[grade]" there'
+            )
         elif info.get("bwrap"):
             no_sandbox.append(f"{worker}: {info['bwrap']}")
     if problems:
         raise ClusterError("refused: " + "; ".join(problems) + "; nothing was graded")
     if no_sandbox and sandbox in ("bwrap", "required"):
-        raise SandboxUnavailable(f"--sandbox {sandbox}: no sandbox on worker(s) " + "; ".join(no_sandbox)
-                                 + "; nothing was graded")
+        raise SandboxUnavailable(
+            f"--sandbox {sandbox}: no sandbox on worker(s) " + "; ".join(no_sandbox) + "; nothing was graded"
+        )
     if no_sandbox and sandbox == "auto":
-        log(f"WARNING: {len(no_sandbox)} worker(s) grade WITHOUT a sandbox ({'; '.join(no_sandbox[:3])}): their "
-            "submissions run with the worker's rights; their reports say \"sandbox\": \"none\".")
+        log(
+            f"WARNING: {len(no_sandbox)} worker(s) grade WITHOUT a sandbox ({'; '.join(no_sandbox[:3])}): their "
+            'submissions run with the worker\'s rights; their reports say "sandbox": "none".'
+        )
     return sum(client.nthreads().values())
 
 
@@ -225,8 +250,9 @@ def _dashboard(client: Any, local: bool, log: Callable[[str], None]) -> None:
             return
     else:
         try:
-            has_bokeh = client.run_on_scheduler(eval, "__import__('importlib.util').util.find_spec('bokeh') "
-                                                      "is not None")
+            has_bokeh = client.run_on_scheduler(
+                eval, "__import__('importlib.util').util.find_spec('bokeh') is not None"
+            )
         except Exception:  # a scheduler that refuses to run code: say where it should be
             has_bokeh = True
         if not has_bokeh:
@@ -235,8 +261,18 @@ def _dashboard(client: Any, local: bool, log: Callable[[str], None]) -> None:
     log(f"Dask dashboard: {client.dashboard_link}")
 
 
-def grade_on(spec: str, todo: list[int], task: Callable[[int], Any], sources: Any, book: Any, *, options: Any,
-             log: Callable[[str], None], timeout: float, start: Callable[[], None]) -> None:
+def grade_on(
+    spec: str,
+    todo: list[int],
+    task: Callable[[int], Any],
+    sources: Any,
+    book: Any,
+    *,
+    options: Any,
+    log: Callable[[str], None],
+    timeout: float,
+    start: Callable[[], None],
+) -> None:
     """Grade the submissions ``todo`` on the cluster of ``spec``; ``book.add(i, graded)`` as each finishes.
 
     ``task(i)`` makes the task of submission ``i``; ``start()`` is called
@@ -274,8 +310,13 @@ def grade_on(spec: str, todo: list[int], task: Callable[[int], Any], sources: An
             try:
                 graded = future.result()
             except KilledWorker as err:
-                graded = _lost(task, i, f"the Dask workers grading it died {err.allowed_failures + 1} times "
-                                        f"(the last: {err.last_worker.address}): not graded", _failed)
+                graded = _lost(
+                    task,
+                    i,
+                    f"the Dask workers grading it died {err.allowed_failures + 1} times "
+                    f"(the last: {err.last_worker.address}): not graded",
+                    _failed,
+                )
             except Exception as err:  # a worker that could not even unpickle the task, say
                 graded = _lost(task, i, f"the Dask task failed: {type(err).__name__}: {err}", _failed)
             future.release()

@@ -79,8 +79,17 @@ from rlcourse.grading._session import INJECTED, CellRun, KernelLaunch, KernelSes
 from rlcourse.grading.markers import SourceNotebook, student_source
 from rlcourse.grading.questions import CaseResult, evaluate_case, get_question, settle_hints
 
-__all__ = ["GradeOptions", "Sources", "Task", "grade", "grade_notebook", "grade_submission", "grade_task",
-           "submission_names", "verify"]
+__all__ = [
+    "GradeOptions",
+    "Sources",
+    "Task",
+    "grade",
+    "grade_notebook",
+    "grade_submission",
+    "grade_task",
+    "submission_names",
+    "verify",
+]
 
 _log = logging.getLogger("rlcourse.grading.kernel")
 _log.addHandler(logging.NullHandler())
@@ -136,8 +145,9 @@ class GradeOptions:
         if self.sandbox not in _sandbox.MODES:
             raise ValueError(f"sandbox must be one of {', '.join(_sandbox.MODES)}; got {self.sandbox!r}")
         if self.file_limit_mb < 1 or self.max_processes < 16:
-            raise ValueError(f"file_limit_mb must be >= 1 and max_processes >= 16; got {self.file_limit_mb}, "
-                             f"{self.max_processes}")
+            raise ValueError(
+                f"file_limit_mb must be >= 1 and max_processes >= 16; got {self.file_limit_mb}, {self.max_processes}"
+            )
         for name in ("timeout_cell", "timeout_total", "interrupt_grace"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"{name} must be positive; got {getattr(self, name)!r}")
@@ -237,8 +247,10 @@ def rebuild(source: SourceNotebook, submission: Any) -> tuple[list[Item], list[s
             continue
         subs = by_id.get(src.id, [])
         if len(subs) > 1 and src.kind != "demo":  # copying a demonstration to play with it is fine
-            flags.append(f"cell {src.id!r} appears {len(subs)} times"
-                         + (" (all copies were run, in order)" if src.kind == "solution" else ""))
+            flags.append(
+                f"cell {src.id!r} appears {len(subs)} times"
+                + (" (all copies were run, in order)" if src.kind == "solution" else "")
+            )
         if src.kind in ("setup", "check", "demo"):
             given = student_source(src)
             if src.kind != "demo":
@@ -267,8 +279,9 @@ def rebuild(source: SourceNotebook, submission: Any) -> tuple[list[Item], list[s
             if any(c.get("cell_type") != "markdown" for c in subs):
                 flags.append(f"written answer {src.id!r} changed from markdown to code (its text is reported as is)")
             written[src.id] = "\n\n".join(_text(c) for c in subs)
-            items.append(Item("written", written[src.id], src.id, cell_type="markdown",
-                              **(where(subs[0]) if subs else {})))
+            items.append(
+                Item("written", written[src.id], src.id, cell_type="markdown", **(where(subs[0]) if subs else {}))
+            )
         add_extras(src.id)
     return items, flags, notes, written
 
@@ -294,13 +307,20 @@ def scan(items: Sequence[Item], forbidden: dict[str, list[str]]) -> list[str]:
         except SyntaxError:
             continue
         for node in ast.walk(tree):
-            if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef, ast.ClassDef)) and node.name == "check" \
-                    or isinstance(node, ast.Name) and node.id == "check" and isinstance(node.ctx, ast.Store):
+            if (
+                isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef, ast.ClassDef))
+                and node.name == "check"
+                or isinstance(node, ast.Name)
+                and node.id == "check"
+                and isinstance(node.ctx, ast.Store)
+            ):
                 flags.append("redefines check (ignored: the grader runs its own tests)")
             elif isinstance(node, ast.ImportFrom) and (node.module or "").startswith("rlcourse"):
                 module = node.module or ""
                 for alias in node.names:
-                    if module.startswith("rlcourse.grading") and (module != "rlcourse.grading" or alias.name != "check"):
+                    if module.startswith("rlcourse.grading") and (
+                        module != "rlcourse.grading" or alias.name != "check"
+                    ):
                         flags.append(f"imports the grader's internals ({module}.{alias.name})")
                     elif f"{module}.{alias.name}" in names.values():
                         flags.append(f"imports the package's reference {module}.{alias.name}")
@@ -333,17 +353,22 @@ def scan(items: Sequence[Item], forbidden: dict[str, list[str]]) -> list[str]:
 
 
 def _preamble() -> str:
-    return (f"{INJECTED}: grading starts (injected; not part of the submission)\n"
-            '__import__("sys").audit("rlcourse.grader.begin")\n')
+    return (
+        f"{INJECTED}: grading starts (injected; not part of the submission)\n"
+        '__import__("sys").audit("rlcourse.grader.begin")\n'
+    )
 
 
 def _harness_cell(question: str, spec: dict) -> str:
-    return (f"{INJECTED}: the tests of {question} (injected in place of the check cell; not part of the submission)\n"
-            f'__import__("sys").audit("rlcourse.grader.run", {json.dumps(spec)!r}, globals())\n')
+    return (
+        f"{INJECTED}: the tests of {question} (injected in place of the check cell; not part of the submission)\n"
+        f'__import__("sys").audit("rlcourse.grader.run", {json.dumps(spec)!r}, globals())\n'
+    )
 
 
-def _score_question(question_id: str, cases: list[Case], events: list[dict], run: CellRun | None,
-                    options: GradeOptions) -> list[CaseResult]:
+def _score_question(
+    question_id: str, cases: list[Case], events: list[dict], run: CellRun | None, options: GradeOptions
+) -> list[CaseResult]:
     question = get_question(question_id)
     if run is None:
         reason = "not run: the total time limit of the submission was reached first"
@@ -369,7 +394,11 @@ def _score_question(question_id: str, cases: list[Case], events: list[dict], run
     results = []
     for i, case in enumerate(cases):
         record = missing or reference or records.get(i)
-        if record is not None and record.get("status") == "error" and record["error"].get("type") == "KeyboardInterrupt":
+        if (
+            record is not None
+            and record.get("status") == "error"
+            and record["error"].get("type") == "KeyboardInterrupt"
+        ):
             record = None
             started = True
         else:
@@ -452,9 +481,16 @@ def _reference_files(questions: Sequence[str]) -> dict[str, str]:
     return files
 
 
-def grade_submission(path: Path, sources: dict[str, SourceNotebook], name: str,
-                     options: GradeOptions = GradeOptions(), *, source_dir: Path | None = None,
-                     out_dir: Path | None = None, submissions: Sequence[Path] = ()) -> Graded:
+def grade_submission(
+    path: Path,
+    sources: dict[str, SourceNotebook],
+    name: str,
+    options: GradeOptions = GradeOptions(),
+    *,
+    source_dir: Path | None = None,
+    out_dir: Path | None = None,
+    submissions: Sequence[Path] = (),
+) -> Graded:
     """Grade the notebook at ``path``: :func:`grade_notebook` of its bytes (writes nothing).
 
     ``submissions`` (files) are the notebooks of the class, whose folders
@@ -464,15 +500,33 @@ def grade_submission(path: Path, sources: dict[str, SourceNotebook], name: str,
     try:
         data = path.read_bytes()
     except OSError as err:
-        return _failed({"submission": name, "file": path.name, "sandbox": _sandbox.choose(options.sandbox)[0]},
-                       f"cannot read the notebook: {type(err).__name__}: {err}")
-    return grade_notebook(data, path.name, sources, name, options, source_dir=source_dir, out_dir=out_dir,
-                          submission_dirs=_folders(submissions or [path]))
+        return _failed(
+            {"submission": name, "file": path.name, "sandbox": _sandbox.choose(options.sandbox)[0]},
+            f"cannot read the notebook: {type(err).__name__}: {err}",
+        )
+    return grade_notebook(
+        data,
+        path.name,
+        sources,
+        name,
+        options,
+        source_dir=source_dir,
+        out_dir=out_dir,
+        submission_dirs=_folders(submissions or [path]),
+    )
 
 
-def grade_notebook(data: bytes, file_name: str, sources: dict[str, SourceNotebook], name: str,
-                   options: GradeOptions = GradeOptions(), *, source_dir: Path | None = None,
-                   out_dir: Path | None = None, submission_dirs: Sequence[Path] = ()) -> Graded:
+def grade_notebook(
+    data: bytes,
+    file_name: str,
+    sources: dict[str, SourceNotebook],
+    name: str,
+    options: GradeOptions = GradeOptions(),
+    *,
+    source_dir: Path | None = None,
+    out_dir: Path | None = None,
+    submission_dirs: Sequence[Path] = (),
+) -> Graded:
     """Grade one submission, given as its file's bytes and name; returns its report and executed copy.
 
     The one way a submission is graded: by :func:`grade_submission`
@@ -511,21 +565,33 @@ def grade_notebook(data: bytes, file_name: str, sources: dict[str, SourceNoteboo
         ipc.mkdir()
         (work / file_name).write_bytes(data)  # a copy: the student's file is only ever read
         _seed_matplotlib_cache(work / ".config" / "matplotlib")
-        hidden = _sandbox.hidden_paths(source_dir or Path(source.path).parent, out_dir or tmp / "out",
-                                       submission_dirs, tmp)
-        deny = [] if sandbox == "bwrap" else [
-            [str(Path(source_dir or Path(source.path).parent).resolve()), "the instructor's source folder"],
-            *([[str(Path(out_dir).resolve()), "the grader's output folder"]] if out_dir else []),
-            *[[str(Path(p).resolve()), "the submissions' folder"] for p in submission_dirs],
-            [str(tmp.resolve()), "the grader's temporary folder"]]
+        hidden = _sandbox.hidden_paths(
+            source_dir or Path(source.path).parent, out_dir or tmp / "out", submission_dirs, tmp
+        )
+        deny = (
+            []
+            if sandbox == "bwrap"
+            else [
+                [str(Path(source_dir or Path(source.path).parent).resolve()), "the instructor's source folder"],
+                *([[str(Path(out_dir).resolve()), "the grader's output folder"]] if out_dir else []),
+                *[[str(Path(p).resolve()), "the submissions' folder"] for p in submission_dirs],
+                [str(tmp.resolve()), "the grader's temporary folder"],
+            ]
+        )
         deny = [d for d in deny if not work.resolve().is_relative_to(d[0])]
         launch = KernelLaunch(
-            sandbox=sandbox, work=work, ipc=ipc, hidden=hidden,
-            audit={"reference_files": _reference_files(list(source.questions)), "deny": deny,
-                   "read": [str(package)]},
-            limits={"as": options.memory_limit_mb * 2**20, "fsize": options.file_limit_mb * 2**20,
-                    "cpu": [int(options.timeout_total) + 60, int(options.timeout_total) + 120],
-                    "nproc": options.max_processes if sandbox == "bwrap" else None})
+            sandbox=sandbox,
+            work=work,
+            ipc=ipc,
+            hidden=hidden,
+            audit={"reference_files": _reference_files(list(source.questions)), "deny": deny, "read": [str(package)]},
+            limits={
+                "as": options.memory_limit_mb * 2**20,
+                "fsize": options.file_limit_mb * 2**20,
+                "cpu": [int(options.timeout_total) + 60, int(options.timeout_total) + 120],
+                "nproc": options.max_processes if sandbox == "bwrap" else None,
+            },
+        )
         cells: list[Any] = [nbformat.v4.new_code_cell(_preamble())]
         roles: list[Item] = [Item("preamble", cells[0].source)]
         for item in items:
@@ -551,8 +617,9 @@ def grade_notebook(data: bytes, file_name: str, sources: dict[str, SourceNoteboo
             # auto: the sandbox works here but not for this submission; grade it without, and say so
             flags.append(f"graded WITHOUT a sandbox: the sandboxed kernel could not start ({err})")
             sandbox = launch.sandbox = "none"
-            launch.audit["deny"] = [[str(Path(source_dir or Path(source.path).parent).resolve()),
-                                     "the instructor's source folder"]]
+            launch.audit["deny"] = [
+                [str(Path(source_dir or Path(source.path).parent).resolve()), "the instructor's source folder"]
+            ]
             runs[:] = [None] * len(cells)
             events.clear()
             audit.clear()
@@ -566,8 +633,10 @@ def grade_notebook(data: bytes, file_name: str, sources: dict[str, SourceNoteboo
     flags += [f"{a['where']}: {a['text']}" for a in audit]
     changed = _changed(package_before, tree_digest(package))
     if changed:
-        flags.append(f"the installed package changed while this submission was graded: {', '.join(changed[:5])}"
-                     + (f" and {len(changed) - 5} more" if len(changed) > 5 else ""))
+        flags.append(
+            f"the installed package changed while this submission was graded: {', '.join(changed[:5])}"
+            + (f" and {len(changed) - 5} more" if len(changed) > 5 else "")
+        )
     if source_dir:
         changed = _changed(source_before, tree_digest(source_dir))
         if changed:
@@ -589,19 +658,30 @@ def grade_notebook(data: bytes, file_name: str, sources: dict[str, SourceNoteboo
     questions = _in_source_order(source, questions)
     cell_reports = [
         {"role": r.role, "id": r.cell_id, "question": r.question, "position": r.position, **_run_json(runs[i])}
-        for i, r in enumerate(roles) if r.cell_type == "code"
+        for i, r in enumerate(roles)
+        if r.cell_type == "code"
     ]
     stored = reporting.stored_copy(graded, roles, options.output_limit)
-    report = reporting.build({**base, "sandbox": sandbox}, assignment, questions, list(dict.fromkeys(flags)), notes,
-                             errors, cell_reports, time.perf_counter() - started)
+    report = reporting.build(
+        {**base, "sandbox": sandbox},
+        assignment,
+        questions,
+        list(dict.fromkeys(flags)),
+        notes,
+        errors,
+        cell_reports,
+        time.perf_counter() - started,
+    )
     return Graded(report, stored)
 
 
 def _seed_matplotlib_cache(folder: Path) -> None:
     """Copy the grader's matplotlib font list into the kernel's config folder (saves building it each time)."""
     folder.mkdir(parents=True, exist_ok=True)
-    homes = [os.environ.get("MPLCONFIGDIR"), os.path.join(os.environ.get("XDG_CACHE_HOME") or
-                                                          os.path.expanduser("~/.cache"), "matplotlib")]
+    homes = [
+        os.environ.get("MPLCONFIGDIR"),
+        os.path.join(os.environ.get("XDG_CACHE_HOME") or os.path.expanduser("~/.cache"), "matplotlib"),
+    ]
     for home in filter(None, homes):
         for font_list in sorted(Path(home).glob("fontlist-v*.json")):
             shutil.copyfile(font_list, folder / font_list.name)
@@ -630,9 +710,13 @@ def _demo_names(source: SourceNotebook) -> set[str]:
 def _demo_hint(result: CaseResult, demo_names: set[str]) -> CaseResult:
     match = re.match(r".* raised NameError: name '(\w+)' is not defined", result.message)
     if result.status == "error" and match and match.group(1) in demo_names and not result.hint:
-        return dataclasses.replace(result, hint=(
-            f"{match.group(1)} is defined in a demonstration cell, which the grader does not run: "
-            "define what your answer needs in your answer cell"))
+        return dataclasses.replace(
+            result,
+            hint=(
+                f"{match.group(1)} is defined in a demonstration cell, which the grader does not run: "
+                "define what your answer needs in your answer cell"
+            ),
+        )
     return result
 
 
@@ -669,8 +753,10 @@ class _Audit:
         start = self.read.get(id(channel), 0)
         channel.sync()  # what the kernel wrote before it replied is in the pipe: take it all
         if role.role == "harness" and not run.restarted:
-            channel.wait(lambda records: any(r.get("t") == "harness" and r.get("event") == "end"
-                                             for r in records[start:]), 5.0 if run.status == "ok" else 1.0)
+            channel.wait(
+                lambda records: any(r.get("t") == "harness" and r.get("event") == "end" for r in records[start:]),
+                5.0 if run.status == "ok" else 1.0,
+            )
         elif role.role == "preamble":
             channel.wait(lambda records: any(r.get("t") == "begin" for r in records[start:]), 10.0)
         elif run.restarted:
@@ -681,8 +767,9 @@ class _Audit:
         if role.role == "preamble" and not any(r.get("t") == "begin" for r in new):
             self.add(role, "the grader's audit hook did not report that it started")
         if role.role == "harness":
-            self.events[role.question] = [{k: v for k, v in r.items() if k != "t"} for r in new
-                                          if r.get("t") == "harness"]
+            self.events[role.question] = [
+                {k: v for k, v in r.items() if k != "t"} for r in new if r.get("t") == "harness"
+            ]
         for record in new:
             if record.get("t") == "flag":
                 self.add(role, record.get("text", "?"))
@@ -697,8 +784,13 @@ class _Audit:
     def finished(self, launch: KernelLaunch) -> None:
         for channel in self.session.channels:
             if not channel.wait_eof(2.0 if launch.sandbox == "bwrap" else 0.5):
-                self.audit.append({"where": "after grading", "text": "a process started by the submission still "
-                                   "held the grader's channel after its kernel was stopped"})
+                self.audit.append(
+                    {
+                        "where": "after grading",
+                        "text": "a process started by the submission still "
+                        "held the grader's channel after its kernel was stopped",
+                    }
+                )
                 break
         if launch.sandbox == "none":
             left = survivors(launch.mark)
@@ -708,25 +800,44 @@ class _Audit:
                 except OSError:
                     pass
             if left:
-                self.audit.append({"where": "after grading", "text": f"{len(left)} process(es) started by the "
-                                   f"submission were still running after its kernel was stopped (killed: "
-                                   f"pid {', '.join(map(str, left[:5]))})"})
+                self.audit.append(
+                    {
+                        "where": "after grading",
+                        "text": f"{len(left)} process(es) started by the "
+                        f"submission were still running after its kernel was stopped (killed: "
+                        f"pid {', '.join(map(str, left[:5]))})",
+                    }
+                )
 
 
 class KernelStartFailed(RuntimeError):
     """No kernel could be started for a submission (after the retries)."""
 
 
-def execute(nb: Any, roles: list[Item], runs: list[CellRun | None], launch: KernelLaunch, options: GradeOptions,
-            log_path: Path, events: dict[str, list[dict]], audit: list[dict]) -> list[str]:
+def execute(
+    nb: Any,
+    roles: list[Item],
+    runs: list[CellRun | None],
+    launch: KernelLaunch,
+    options: GradeOptions,
+    log_path: Path,
+    events: dict[str, list[dict]],
+    audit: list[dict],
+) -> list[str]:
     """Run the cells in order within the limits; fill ``runs``, ``events`` and ``audit``; return messages.
 
     The harness's records of a question are taken from the channel right
     after its cell, before any other student code runs.
     """
     errors: list[str] = []
-    session = KernelSession(nb, launch, timeout_cell=options.timeout_cell, output_limit=options.output_limit,
-                            interrupt_grace=options.interrupt_grace, log_path=log_path)
+    session = KernelSession(
+        nb,
+        launch,
+        timeout_cell=options.timeout_cell,
+        output_limit=options.output_limit,
+        interrupt_grace=options.interrupt_grace,
+        log_path=log_path,
+    )
     watch = _Audit(session, events, audit)
     deadline = time.monotonic() + options.timeout_total
     try:
@@ -742,8 +853,9 @@ def execute(nb: Any, roles: list[Item], runs: list[CellRun | None], launch: Kern
                 continue
             remaining = deadline - time.monotonic()
             if remaining <= 0:
-                errors.append(f"the total time limit of {options.timeout_total:g} s was reached: "
-                              "the remaining cells did not run")
+                errors.append(
+                    f"the total time limit of {options.timeout_total:g} s was reached: the remaining cells did not run"
+                )
                 break
             channel = session.channel
             run = session.run(i, min(options.timeout_cell, remaining))
@@ -755,8 +867,9 @@ def execute(nb: Any, roles: list[Item], runs: list[CellRun | None], launch: Kern
                 message = f"{role.where()}: {run.error}" + ("; the kernel was restarted" if run.restarted else "")
                 errors.append(message)
                 if run.restarted:
-                    audit.append({"where": f"while {role.where()} ran",
-                                  "text": f"the kernel was restarted ({run.error})"})
+                    audit.append(
+                        {"where": f"while {role.where()} ran", "text": f"the kernel was restarted ({run.error})"}
+                    )
             if run.restarted:
                 if session.restarts > options.max_restarts:
                     errors.append(f"the kernel was restarted {session.restarts} times: grading stopped")
@@ -771,8 +884,15 @@ def execute(nb: Any, roles: list[Item], runs: list[CellRun | None], launch: Kern
     return errors
 
 
-def _replay(session: KernelSession, done: list[int], deadline: float, options: GradeOptions,
-            errors: list[str], roles: list[Item], watch: _Audit) -> bool:
+def _replay(
+    session: KernelSession,
+    done: list[int],
+    deadline: float,
+    options: GradeOptions,
+    errors: list[str],
+    roles: list[Item],
+    watch: _Audit,
+) -> bool:
     """Re-run the cells that had run before a restart (outputs are kept from the first run)."""
     nb = session.nb
     for i in done:
@@ -791,8 +911,9 @@ def _replay(session: KernelSession, done: list[int], deadline: float, options: G
     return True
 
 
-def identify(nb: Any, path: Path, sources: dict[str, SourceNotebook],
-             expected: str | None = None) -> tuple[str | None, str | None]:
+def identify(
+    nb: Any, path: Path, sources: dict[str, SourceNotebook], expected: str | None = None
+) -> tuple[str | None, str | None]:
     """The assignment of a submission, or None and why it is not graded.
 
     The notebook's metadata (what ``rlcourse assign`` wrote) and the longest
@@ -814,12 +935,16 @@ def identify(nb: Any, path: Path, sources: dict[str, SourceNotebook],
             return None, f"refused: this notebook is {found} ({how}), not {expected}"
         return expected, None
     if by_meta and by_name and by_meta != by_name:
-        return None, (f"this notebook is {by_meta} (its metadata) but its file name {path.name!r} says {by_name}: "
-                      "graded as nothing (grade with --assignment NAME to say which assignment it must be)")
+        return None, (
+            f"this notebook is {by_meta} (its metadata) but its file name {path.name!r} says {by_name}: "
+            "graded as nothing (grade with --assignment NAME to say which assignment it must be)"
+        )
     if by_meta or by_name:
         return by_meta or by_name, None
-    return None, (f"cannot tell which assignment this is (known: {', '.join(sorted(sources))}); the notebook's "
-                  "metadata has no rlcourse.assignment and the file name names none")
+    return None, (
+        f"cannot tell which assignment this is (known: {', '.join(sorted(sources))}); the notebook's "
+        "metadata has no rlcourse.assignment and the file name names none"
+    )
 
 
 def submission_names(paths: Sequence[Path]) -> list[str]:
@@ -856,6 +981,7 @@ def submission_names(paths: Sequence[Path]) -> list[str]:
 # ----------------------------------------------------------------------
 # A class
 # ----------------------------------------------------------------------
+
 
 def _folders(paths: Sequence[Path]) -> list[Path]:
     """The folders that hold ``paths``: the one folder common to all (unless it is ``/``), else each parent.
@@ -913,9 +1039,12 @@ class Sources:
 
         key = self.digest()
         if key not in _PARSED:
-            _PARSED[key] = {name: parse_source(nbformat.reads(data.decode("utf-8"), as_version=4),
-                                               str(Path(self.folder) / f"{name}.ipynb"))
-                            for name, data in self.files}
+            _PARSED[key] = {
+                name: parse_source(
+                    nbformat.reads(data.decode("utf-8"), as_version=4), str(Path(self.folder) / f"{name}.ipynb")
+                )
+                for name, data in self.files
+            }
         return _PARSED[key]
 
 
@@ -945,19 +1074,31 @@ def grade_task(task: Task, sources: Sources) -> Graded:
 
     base = {"submission": task.name, "file": task.file, "sandbox": task.options.sandbox}
     if rlcourse.__version__ != task.version:
-        return _failed(base, f"this worker has rlcourse {rlcourse.__version__}, the grader {task.version}: "
-                             "not graded", final=False)
+        return _failed(
+            base, f"this worker has rlcourse {rlcourse.__version__}, the grader {task.version}: not graded", final=False
+        )
     try:
-        return grade_notebook(task.data, task.file, sources.parsed(), task.name, task.options,
-                              source_dir=Path(sources.folder), out_dir=Path(task.out_dir),
-                              submission_dirs=[Path(d) for d in task.submission_dirs])
+        return grade_notebook(
+            task.data,
+            task.file,
+            sources.parsed(),
+            task.name,
+            task.options,
+            source_dir=Path(sources.folder),
+            out_dir=Path(task.out_dir),
+            submission_dirs=[Path(d) for d in task.submission_dirs],
+        )
     except Exception as err:  # a grader bug must not lose the other submissions
         import traceback
 
         where = traceback.extract_tb(err.__traceback__)[-1]
         _log.error("grading %s failed", task.name, exc_info=err)
-        return _failed(base, f"the grader failed on this submission: {type(err).__name__}: {err} "
-                             f"({Path(where.filename).name}, line {where.lineno})", final=False)
+        return _failed(
+            base,
+            f"the grader failed on this submission: {type(err).__name__}: {err} "
+            f"({Path(where.filename).name}, line {where.lineno})",
+            final=False,
+        )
 
 
 class _Class:
@@ -982,8 +1123,10 @@ class _Class:
 
         report = graded.report
         if graded.final:
-            report["inputs"] = {"submission_sha256": self.hashes[i],
-                                "source_sha256": self.sources.digest(report.get("assignment"))}
+            report["inputs"] = {
+                "submission_sha256": self.hashes[i],
+                "source_sha256": self.sources.digest(report.get("assignment")),
+            }
         self.digests[i] = reporting.write_submission(self.out_dir / self.names[i], report, graded.stored)
         self.reports[i] = report
         self.graded += 1
@@ -1002,8 +1145,9 @@ class _Class:
         if not force and time.monotonic() - self.written < 1.0:
             return None
         done = sorted(self.reports)
-        digest = reporting.write_gradebook(self.out_dir / "gradebook.csv", [self.reports[i] for i in done],
-                                           [self.digests[i] for i in done])
+        digest = reporting.write_gradebook(
+            self.out_dir / "gradebook.csv", [self.reports[i] for i in done], [self.digests[i] for i in done]
+        )
         self.written = time.monotonic()
         return digest
 
@@ -1021,14 +1165,18 @@ def _earlier(out_dir: Path, name: str, data: bytes, sources: Sources, rows: dict
         results_bytes = (folder / "results.json").read_bytes()
         report = json.loads(report_bytes)
         inputs = report["inputs"]
-        same = (inputs["submission_sha256"] == hashlib.sha256(data).hexdigest()
-                and inputs["source_sha256"] == sources.digest(report.get("assignment")))
+        same = inputs["submission_sha256"] == hashlib.sha256(data).hexdigest() and inputs[
+            "source_sha256"
+        ] == sources.digest(report.get("assignment"))
     except (OSError, ValueError, KeyError, TypeError):
         return None
     digests = {"report": hashlib.sha256(report_bytes).hexdigest(), "results": hashlib.sha256(results_bytes).hexdigest()}
     row = rows.get(name)
-    if not same or row is not None and (row.get("report_sha256"), row.get("results_sha256")) != \
-            (digests["report"], digests["results"]):
+    if (
+        not same
+        or row is not None
+        and (row.get("report_sha256"), row.get("results_sha256")) != (digests["report"], digests["results"])
+    ):
         return None
     return report, digests
 
@@ -1043,9 +1191,19 @@ def _gradebook_rows(out_dir: Path) -> dict[str, dict]:
         return {}
 
 
-def grade(paths: Sequence[Path], source_dir: Path, out_dir: Path, *, jobs: int = 1, dask: str | None = None,
-          resume: bool = False, options: GradeOptions = GradeOptions(), progress: bool = True,
-          log: Callable[[str], None] = print, dask_timeout: float = 20.0) -> list[dict]:
+def grade(
+    paths: Sequence[Path],
+    source_dir: Path,
+    out_dir: Path,
+    *,
+    jobs: int = 1,
+    dask: str | None = None,
+    resume: bool = False,
+    options: GradeOptions = GradeOptions(),
+    progress: bool = True,
+    log: Callable[[str], None] = print,
+    dask_timeout: float = 20.0,
+) -> list[dict]:
     """Grade submissions and write the class reports; returns the reports, in the order of ``paths``.
 
     Parameters
@@ -1100,8 +1258,9 @@ def grade(paths: Sequence[Path], source_dir: Path, out_dir: Path, *, jobs: int =
             options = dataclasses.replace(options, sandbox="none")
     sources = Sources.read(Path(source_dir))  # validate the sources before grading anything
     if options.assignment is not None and options.assignment not in sources.parsed():
-        raise ValueError(f"--assignment {options.assignment}: no such source notebook "
-                         f"(known: {', '.join(sorted(sources.parsed()))})")
+        raise ValueError(
+            f"--assignment {options.assignment}: no such source notebook (known: {', '.join(sorted(sources.parsed()))})"
+        )
     out_dir = Path(out_dir)
     names = submission_names(paths)
     rows = _gradebook_rows(out_dir) if resume else {}
@@ -1132,8 +1291,9 @@ def grade(paths: Sequence[Path], source_dir: Path, out_dir: Path, *, jobs: int =
         if not todo:
             start()
         elif dask is not None:
-            _cluster.grade_on(dask, todo, task, sources, book, options=options, log=log, timeout=dask_timeout,
-                              start=start)
+            _cluster.grade_on(
+                dask, todo, task, sources, book, options=options, log=log, timeout=dask_timeout, start=start
+            )
         else:
             start()
             _grade_here(todo, task, sources, jobs, book)
@@ -1149,8 +1309,10 @@ def grade(paths: Sequence[Path], source_dir: Path, out_dir: Path, *, jobs: int =
         log(reporting.summary_line(r))
     if resume:
         log(f"--resume: {len(earlier)} report(s) kept from an earlier run, {book.graded} submission(s) graded")
-    log(f"gradebook.csv sha256 {digest} (keep it: `rlcourse grade --verify {out_dir} --digest {digest}` "
-        "checks that nothing changed since)")
+    log(
+        f"gradebook.csv sha256 {digest} (keep it: `rlcourse grade --verify {out_dir} --digest {digest}` "
+        "checks that nothing changed since)"
+    )
     return ordered
 
 
@@ -1182,12 +1344,19 @@ def _grade_here(todo: list[int], task: Callable[[int], Task], sources: Sources, 
         lost, _ = _pool([i], 1, task, sources, book)
         if lost:
             t = task(i)
-            book.add(i, _failed({"submission": t.name, "file": t.file, "sandbox": t.options.sandbox},
-                                "the grader's worker process died on this submission (twice)", final=False))
+            book.add(
+                i,
+                _failed(
+                    {"submission": t.name, "file": t.file, "sandbox": t.options.sandbox},
+                    "the grader's worker process died on this submission (twice)",
+                    final=False,
+                ),
+            )
 
 
-def _pool(queue: list[int], jobs: int, task: Callable[[int], Task], sources: Sources,
-          book: _Class) -> tuple[list[int], list[int]]:
+def _pool(
+    queue: list[int], jobs: int, task: Callable[[int], Task], sources: Sources, book: _Class
+) -> tuple[list[int], list[int]]:
     """Grade ``queue`` in one process pool (at most ``2 jobs`` tasks handed to it at a time).
 
     Returns the submissions lost when the pool broke (a worker died) and

@@ -125,8 +125,12 @@ def wheel() -> tuple[str, bytes]:
         if path.is_file() and "__pycache__" not in path.parts and path.suffix not in (".pyc", ".pyo"):
             files.append((f"rlcourse/{path.relative_to(package).as_posix()}", path.read_bytes()))
     files.append((f"{info}/METADATA", (dist.read_text("METADATA") or "").encode("utf-8")))
-    files.append((f"{info}/WHEEL", b"Wheel-Version: 1.0\nGenerator: rlcourse gradescope\nRoot-Is-Purelib: true\n"
-                                   b"Tag: py3-none-any\n"))
+    files.append(
+        (
+            f"{info}/WHEEL",
+            b"Wheel-Version: 1.0\nGenerator: rlcourse gradescope\nRoot-Is-Purelib: true\nTag: py3-none-any\n",
+        )
+    )
     entry_points = dist.read_text("entry_points.txt")
     if entry_points:
         files.append((f"{info}/entry_points.txt", entry_points.encode("utf-8")))
@@ -140,8 +144,16 @@ def wheel() -> tuple[str, bytes]:
     return f"rlcourse-{version}-py3-none-any.whl", buffer.getvalue()
 
 
-def build(source: Path, out: Path, *, timeout_cell: float = 60.0, timeout_total: float = 480.0,
-          memory_limit_mb: int = 2048, check: bool = True, log=print) -> Path:
+def build(
+    source: Path,
+    out: Path,
+    *,
+    timeout_cell: float = 60.0,
+    timeout_total: float = 480.0,
+    memory_limit_mb: int = 2048,
+    check: bool = True,
+    log=print,
+) -> Path:
     """Write the autograder bundle of the source notebook ``source`` to ``out`` (a zip); return ``out``.
 
     The source is validated, and (with ``check``) its solutions must score
@@ -168,20 +180,30 @@ def build(source: Path, out: Path, *, timeout_cell: float = 60.0, timeout_total:
         except (OSError, zipfile.BadZipFile):
             ours = False
         if not ours:
-            raise FileExistsError(f"{out} exists and is not an autograder bundle written by rlcourse gradescope: "
-                                  "not overwritten (choose another --out)")
+            raise FileExistsError(
+                f"{out} exists and is not an autograder bundle written by rlcourse gradescope: "
+                "not overwritten (choose another --out)"
+            )
     data = source.read_bytes()
     parsed = parse_source(nbformat.reads(data.decode("utf-8"), as_version=4), str(source))
-    options = GradeOptions(timeout_cell=timeout_cell, timeout_total=timeout_total, memory_limit_mb=memory_limit_mb,
-                           assignment=parsed.name)  # validates the options
+    options = GradeOptions(
+        timeout_cell=timeout_cell, timeout_total=timeout_total, memory_limit_mb=memory_limit_mb, assignment=parsed.name
+    )  # validates the options
     if check:
         check_solutions([parsed], timeout=int(timeout_cell), log=log)
     import rlcourse
 
     wheel_name, wheel_bytes = wheel()
-    config = {"assignment": parsed.name, "rlcourse": rlcourse.__version__,
-              "options": {"timeout_cell": float(options.timeout_cell), "timeout_total": float(options.timeout_total),
-                          "memory_limit_mb": int(options.memory_limit_mb), "assignment": parsed.name}}
+    config = {
+        "assignment": parsed.name,
+        "rlcourse": rlcourse.__version__,
+        "options": {
+            "timeout_cell": float(options.timeout_cell),
+            "timeout_total": float(options.timeout_total),
+            "memory_limit_mb": int(options.memory_limit_mb),
+            "assignment": parsed.name,
+        },
+    }
     entries = [
         ("setup.sh", SETUP.replace("__VERSION__", rlcourse.__version__).replace("__WHEEL__", wheel_name), 0o755),
         ("run_autograder", RUN, 0o755),
@@ -199,8 +221,10 @@ def build(source: Path, out: Path, *, timeout_cell: float = 60.0, timeout_total:
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise
-    log(f"{out}: Gradescope autograder for {parsed.name} (rlcourse {rlcourse.__version__}); upload it as the "
-        f"assignment's autograder (zip)")
+    log(
+        f"{out}: Gradescope autograder for {parsed.name} (rlcourse {rlcourse.__version__}); upload it as the "
+        f"assignment's autograder (zip)"
+    )
     return out
 
 
@@ -226,12 +250,19 @@ def run_autograder(root: Path = Path("/autograder"), log=print) -> dict:
     chosen = notebooks[0] if len(notebooks) == 1 else next((p for p in notebooks if p.name == f"{name}.ipynb"), None)
     if chosen is None:
         found = ", ".join(p.name for p in notebooks) or "none"
-        results = _results(0.0, f"Upload your {name}.ipynb: it is what is graded. Notebooks found in the submission: "
-                                f"{found}.")
+        results = _results(
+            0.0, f"Upload your {name}.ipynb: it is what is graded. Notebooks found in the submission: {found}."
+        )
     else:
         with tempfile.TemporaryDirectory(prefix="rlcourse-gradescope-") as tmp:
-            (report,) = grade([chosen], root / "source", Path(tmp) / "out", options=GradeOptions(**config["options"]),
-                              progress=False, log=log)
+            (report,) = grade(
+                [chosen],
+                root / "source",
+                Path(tmp) / "out",
+                options=GradeOptions(**config["options"]),
+                progress=False,
+                log=log,
+            )
             results = reporting.gradescope(report)
     (root / "results").mkdir(parents=True, exist_ok=True)
     reporting._atomic_write(root / "results" / "results.json", reporting._json_bytes(results))
@@ -241,8 +272,10 @@ def run_autograder(root: Path = Path("/autograder"), log=print) -> dict:
 def _main(argv: list[str] | None = None) -> int:
     import argparse
 
-    parser = argparse.ArgumentParser(prog="python -m rlcourse.grading.gradescope",
-                                     description="Grade a Gradescope submission (what run_autograder runs).")
+    parser = argparse.ArgumentParser(
+        prog="python -m rlcourse.grading.gradescope",
+        description="Grade a Gradescope submission (what run_autograder runs).",
+    )
     parser.add_argument("--root", type=Path, default=Path("/autograder"), help="the autograder folder (/autograder)")
     args = parser.parse_args(argv)
     results = run_autograder(args.root)
