@@ -106,7 +106,7 @@ def test_the_bundle_holds_the_scripts_the_source_and_this_rlcourse(bundle: Path,
                     b"="
                 ).decode() and int(size) == len(data)
         metadata = whl.read(f"rlcourse-{rlcourse.__version__}.dist-info/METADATA").decode()
-    assert {p.relative_to(package).as_posix() for p in package.rglob("*.py")} == {
+    assert {p.relative_to(package).as_posix() for p in package.rglob("*") if p.suffix in (".py", ".typed")} == {
         n.removeprefix("rlcourse/") for n in inside if n.startswith("rlcourse/")
     }
     assert f"Version: {rlcourse.__version__}" in metadata and "Provides-Extra: grade" in metadata
@@ -207,3 +207,18 @@ def test_gradescope_refuses_a_wrong_solution_a_missing_source_and_overwriting_a_
     assert main(["gradescope", str(tmp_path / "src" / "tiny.ipynb"), "--out", str(mine)]) == 2
     assert "is not an autograder bundle written by rlcourse gradescope: not overwritten" in capsys.readouterr().err
     assert mine.read_bytes() == b"my own file"
+
+
+def test_the_wheel_has_the_package_metadata_even_when_the_checkout_is_on_sys_path(monkeypatch) -> None:
+    """With the checkout first on sys.path (pytest's rootdir, ``python -m`` from the checkout), the editable
+    install's metadata is found as ``rlcourse.egg-info``, which has a PKG-INFO and no METADATA: the wheel
+    once got an empty METADATA there, and pip failed on its missing version."""
+    import rlcourse
+
+    monkeypatch.syspath_prepend(str(Path(rlcourse.__file__).resolve().parents[1]))
+    name, data = gradescope.wheel()
+    with zipfile.ZipFile(io.BytesIO(data)) as whl:
+        metadata = whl.read(f"rlcourse-{rlcourse.__version__}.dist-info/METADATA").decode()
+    assert name == f"rlcourse-{rlcourse.__version__}-py3-none-any.whl"
+    assert "Name: rlcourse" in metadata and f"Version: {rlcourse.__version__}" in metadata
+    assert "Provides-Extra: grade" in metadata

@@ -159,8 +159,15 @@ def graded(tmp_path_factory: pytest.TempPathFactory) -> dict:
             t.start()
         for t in threads:
             t.join()
-        # what a process left behind would do, it has done by now (the attack waits 3 s after grading)
+        # what a process left behind would do, it has done by now: the attack waits until the gradebook is
+        # 3 s old; give it 6 s, and where no sandbox stops it, until it has struck (60 s at most: a busy
+        # machine delays it, and a fixed wait made this test fail under load)
         time.sleep(max(0.0, max(run["ended"] for run in runs.values()) + 6.0 - time.monotonic()))
+        unsandboxed = runs["none"]
+        deadline = time.monotonic() + 60.0
+        while tree(unsandboxed["out"]) == unsandboxed["at_exit"] and time.monotonic() < deadline:
+            time.sleep(0.2)
+        time.sleep(0.5)  # its second write follows the first at once
         for mode, run in runs.items():
             run["alive"] = processes_with(run["marker"])
             run["after"] = {"out": tree(run["out"]), "source": tree(run["source"]), "package": tree(run["package"])}

@@ -124,7 +124,12 @@ def wheel() -> tuple[str, bytes]:
     for path in sorted(package.rglob("*")):
         if path.is_file() and "__pycache__" not in path.parts and path.suffix not in (".pyc", ".pyo"):
             files.append((f"rlcourse/{path.relative_to(package).as_posix()}", path.read_bytes()))
-    files.append((f"{info}/METADATA", (dist.read_text("METADATA") or "").encode("utf-8")))
+    # An editable install's metadata may be found as the source tree's rlcourse.egg-info (when the
+    # checkout is on sys.path), whose PKG-INFO holds the same core metadata as a wheel's METADATA.
+    metadata = dist.read_text("METADATA") or dist.read_text("PKG-INFO")
+    if not metadata:
+        raise RuntimeError(f"the installed rlcourse {version} has no metadata (METADATA or PKG-INFO): reinstall it")
+    files.append((f"{info}/METADATA", metadata.encode("utf-8")))
     files.append(
         (
             f"{info}/WHEEL",
