@@ -23,6 +23,9 @@ PIP      := $(UV) pip install --quiet --python $(BIN)/python -c tools/constraint
 BUILD    := _build
 CI_BUILD := $(BUILD)/ci
 JOBS     ?= 2
+# The unit tests spend much of their time waiting (kernels starting, graders' timeouts, a Dask cluster):
+# twice as many workers as cores keeps the cores busy.
+UNIT_JOBS ?= 4
 NBVAL    := $(BIN)/pytest -p rlcourse.grading._kernel --nbval --nbval-current-env \
             --nbval-cell-timeout=600 --nbval-sanitize-with tests/nbval_sanitize.cfg \
             -n $(JOBS) --dist loadfile -q
@@ -45,7 +48,7 @@ help:
 	@echo "make lab    - JupyterLab on exercises/ with the package's kernel, for the homework (installs rlcourse[student])"
 	@echo "make test   - everything that must pass (CI runs this)"
 	@echo "make lint   - ruff: lint and formatting check (ruff format fixes the formatting)"
-	@echo "make unit   - package tests and doctests only (on $(JOBS) cores)"
+	@echo "make unit   - package tests and doctests only (on $(UNIT_JOBS) workers)"
 	@echo "make nbval  - re-execute every notebook (book/, exercises/) and compare with its stored outputs"
 	@echo "make portable - nbval again with numpy's SIMD paths off: do the outputs survive another CPU?"
 	@echo "make portable-blas - the same with OpenBLAS on other kernels too (a check by hand, not in CI)"
@@ -90,7 +93,7 @@ book-execute: $(BOOK_STAMP)
 	@echo
 	@echo "The book, computed here: $(abspath $(BUILD)/html/index.html)"
 
-# The checks run side by side (make's -j3): the unit tests and nbval each on $(JOBS) workers, and the
+# The checks run side by side (make's -j3): the unit tests on $(UNIT_JOBS) workers, nbval on $(JOBS), and the
 # strict build followed by the browser check. Each spends much of its time waiting (for a kernel to
 # start, a grader's timeout, a page to render), so together they keep both cores busy. Each check's
 # output is printed, whole, when it ends.
@@ -115,7 +118,7 @@ lint: $(STAMP)
 # --dist loadscope: each test module on one worker, so that the grading tests' module fixtures (each grades
 # a class of submissions in fresh kernels) are built once, not once per worker.
 unit: $(STAMP)
-	$(BIN)/pytest -q -m "not browser" --doctest-modules -n $(JOBS) --dist loadscope rlcourse tests
+	$(BIN)/pytest -q -m "not browser" --doctest-modules -n $(UNIT_JOBS) --dist loadscope rlcourse tests
 
 nbval: $(STAMP)
 	$(NBVAL) $(NOTEBOOK_DIRS)
