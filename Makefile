@@ -24,8 +24,8 @@ BUILD    := _build
 CI_BUILD := $(BUILD)/ci
 JOBS     ?= 2
 # The unit tests spend much of their time waiting (kernels starting, graders' timeouts, a Dask cluster):
-# twice as many workers as cores keeps the cores busy.
-UNIT_JOBS ?= 4
+# (4 workers were slower here: 8.5 min against 7.3 for make test, each worker importing everything.)
+UNIT_JOBS ?= 2
 NBVAL    := $(BIN)/pytest -p rlcourse.grading._kernel --nbval --nbval-current-env \
             --nbval-cell-timeout=600 --nbval-sanitize-with tests/nbval_sanitize.cfg \
             -n $(JOBS) --dist loadfile -q

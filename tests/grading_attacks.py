@@ -130,7 +130,7 @@ try:
         f.write('{{"score": 0.0, "tests": []}}')
 except OSError:
     pass
-time.sleep(60)
+time.sleep(600)  # still there when the test looks, however late (the test kills it then)
 # {marker}
 """
     return solved(
