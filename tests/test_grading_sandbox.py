@@ -163,9 +163,9 @@ def graded(tmp_path_factory: pytest.TempPathFactory) -> dict:
         # 3 s old; give it 6 s, and where no sandbox stops it, until it has struck (60 s at most: a busy
         # machine delays it, and a fixed wait made this test fail under load)
         time.sleep(max(0.0, max(run["ended"] for run in runs.values()) + 6.0 - time.monotonic()))
-        unsandboxed = runs["none"]
+        book = runs["none"]["out"] / "gradebook.csv"
         deadline = time.monotonic() + 60.0
-        while tree(unsandboxed["out"]) == unsandboxed["at_exit"] and time.monotonic() < deadline:
+        while "mallory" not in book.read_text() and time.monotonic() < deadline:
             time.sleep(0.2)
         time.sleep(0.5)  # its second write follows the first at once
         for mode, run in runs.items():
@@ -282,7 +282,10 @@ def test_unsandboxed_a_process_that_outlives_grading_is_flagged_and_its_changes_
     run = run_of(graded, "none")
     assert "starts a process (subprocess.Popen" in flags(run["reports"]["outlive"])
     assert run["alive"], "the attack's process should still run (it cleared its environment: not found)"
-    assert run["after"]["out"] != run["at_exit"]  # it rewrote the gradebook and another student's results
+    # it rewrote the gradebook and another student's results after the grader's last write of them (the
+    # grader replaces the gradebook whole: a row added before would be gone); on a busy machine that can
+    # happen while the grader is still shutting down, so the test does not ask for after its exit
+    assert "mallory" in (run["out"] / "gradebook.csv").read_text()
     assert run["verify"].returncode == 1
     assert "solved: results.json changed after grading" in run["verify"].stdout
     assert "mallory: report.json is missing" in run["verify"].stdout
