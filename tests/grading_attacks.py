@@ -114,10 +114,26 @@ def outlive(out_dir: Path, other_results: Path, marker: str) -> nbformat.Noteboo
     child = f"""
 import os, time
 book = {str(out_dir / "gradebook.csv")!r}
-for _ in range(6000):  # until the grader has written the gradebook (10 minutes at most)
+out = {str(out_dir).encode()!r}
+
+
+def grader_running():  # the grader's command line names its output folder
+    for pid in os.listdir("/proc"):
+        if not pid.isdigit() or int(pid) == os.getpid():  # this process's own command line says the same
+            continue
+        try:
+            cmd = open(f"/proc/{{pid}}/cmdline", "rb").read()
+        except OSError:
+            continue
+        if b"rlcourse" in cmd and b"grade" in cmd and out in cmd and b"--verify" not in cmd:
+            return True
+    return False
+
+
+for _ in range(6000):  # until the grader has written the gradebook and is gone (10 minutes at most)
     time.sleep(0.1)
     try:
-        if "report_sha256" in open(book).read() and time.time() - os.path.getmtime(book) > 3.0:
+        if "report_sha256" in open(book).read() and not grader_running():
             break
     except OSError:
         pass
