@@ -23,8 +23,8 @@ PIP      := $(UV) pip install --quiet --python $(BIN)/python -c tools/constraint
 BUILD    := _build
 CI_BUILD := $(BUILD)/ci
 JOBS     ?= 2
-# The unit tests spend much of their time waiting (kernels starting, graders' timeouts, a Dask cluster):
-# (4 workers were slower here: 8.5 min against 7.3 for make test, each worker importing everything.)
+# Workers of the unit tests. They wait much of the time (kernels starting, graders' timeouts, a Dask
+# cluster), but 4 workers were slower here than 2 (8.5 min against 7.3 for make test): each imports everything.
 UNIT_JOBS ?= 2
 NBVAL    := $(BIN)/pytest -p rlcourse.grading._kernel --nbval --nbval-current-env \
             --nbval-cell-timeout=600 --nbval-sanitize-with tests/nbval_sanitize.cfg \
