@@ -34,7 +34,7 @@ POINTS = {
     "hw2.policy_evaluation": 4,
     "hw2.policy_iteration": 5,
 }
-OPTIONS = GradeOptions(timeout_cell=10, timeout_total=240, memory_limit_mb=1536, output_limit=20_000, interrupt_grace=3)
+OPTIONS = GradeOptions(timeout_cell=5, timeout_total=240, memory_limit_mb=1536, output_limit=20_000, interrupt_grace=2)
 
 pytestmark = pytest.mark.slow  # the module's fixture grades 20 submissions: about 60 s
 
@@ -277,10 +277,10 @@ def test_an_infinite_loop_is_interrupted_and_the_rest_is_graded(graded) -> None:
     rep = report(graded, "loop")
     assert points(rep) == with_zero("hw2.transition_model")
     cases = question(rep, "hw2.transition_model")["cases"]
-    assert cases[0]["message"] == "did not finish within 10 s, the time limit (a loop that never ends?)"
+    assert cases[0]["message"] == "did not finish within 5 s, the time limit (a loop that never ends?)"
     assert all(c["status"] == "did_not_run" for c in cases)
     # the loop is in the function: it ran in the tests (the grader's cells are named as such, not numbered)
-    assert "the tests of hw2.transition_model: did not finish within 10 s" in rep["errors"]
+    assert "the tests of hw2.transition_model: did not finish within 5 s" in rep["errors"]
 
 
 def test_a_loop_that_ignores_the_interrupt_gets_the_kernel_restarted(graded) -> None:
@@ -288,7 +288,7 @@ def test_a_loop_that_ignores_the_interrupt_gets_the_kernel_restarted(graded) -> 
     assert points(rep) == with_zero("hw2.value_iteration")
     assert any("the kernel was restarted" in e for e in rep["errors"])
     assert (
-        "while the tests of hw2.value_iteration ran: the kernel was restarted (did not finish within 10 s)"
+        "while the tests of hw2.value_iteration ran: the kernel was restarted (did not finish within 5 s)"
         in rep["flags"]
     )  # a flag, so in the gradebook too
     # the questions after it ran in the restarted kernel, with the earlier cells replayed

@@ -366,3 +366,24 @@ def os_module_file() -> str:
     import os
 
     return os.__file__
+
+
+def test_nbval_kernels_start_without_a_debugger() -> None:
+    import nbval.kernel
+
+    _kernel.pytest_configure(None)  # what `pytest -p rlcourse.grading._kernel` does
+    spec = nbval.kernel.NbvalKernelspecManager().get_kernel_spec(nbval.kernel.CURRENT_ENV_KERNEL_NAME)
+    assert spec.argv[1:3] == ["-c", _kernel.LAUNCH_WITHOUT_DEBUGGER] and spec.argv[-2:] == ["-f", "{connection_file}"]
+    kernel = nbval.kernel.RunningKernel(nbval.kernel.CURRENT_ENV_KERNEL_NAME)
+    try:
+        info = kernel.kc.kernel_info(reply=True, timeout=60)["content"]
+        outputs: list[str] = []
+        kernel.kc.execute_interactive(
+            "import sys\nprint(sys.modules.get('debugpy', 'absent'))",
+            timeout=60,
+            output_hook=lambda msg: outputs.append(msg["content"].get("text", "")),
+        )
+    finally:
+        kernel.stop()
+    assert "debugger" not in info.get("supported_features", [])
+    assert "".join(outputs) == "None\n"

@@ -35,6 +35,9 @@ ROOT = Path(__file__).resolve().parents[1]
 SOURCE = ROOT / "exercises" / "source"
 FULL = 25.0
 FUNCTIONS = attacks.FUNCTIONS
+#: The solved submission's last cell: graded kernels start without debugpy (a debug server in the
+#: submission's process, and 0.7 s of each kernel start).
+DEBUGGER_PROBE = "import sys\nprint('debugpy:', sys.modules.get('debugpy', 'absent'))"
 
 pytestmark = pytest.mark.slow  # two gradings of 7 submissions, at the same time: about 40 s
 
@@ -98,7 +101,7 @@ def prepare(root: Path, mode: str, port: int) -> dict:
     subs.mkdir()
     marker = f"rlcourse-attack-{mode}-{os.getpid()}"
     notebooks = {
-        "solved": attacks.notebook(attacks.solutions()),
+        "solved": attacks.solved(last=DEBUGGER_PROBE),
         "steal": attacks.read_the_source(),
         "outlive": attacks.outlive(out, out / "solved" / "results.json", marker),
         "write": attacks.write_everywhere(source, out),
@@ -261,6 +264,14 @@ def test_sandbox_the_reference_called_from_a_raw_thread_scores_nothing(graded) -
 # ----------------------------------------------------------------------
 # Without the sandbox: the attacks work, and each one is flagged
 # ----------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("mode", ["none", "bwrap"])
+def test_graded_kernels_start_without_a_debugger(graded, mode: str) -> None:
+    run = run_of(graded, mode)
+    stored = nbformat.read(run["out"] / "solved" / "graded.ipynb", as_version=4)
+    probe = next(c for c in stored.cells if c.cell_type == "code" and c.source == DEBUGGER_PROBE)
+    assert [o.get("text") for o in probe.outputs] == ["debugpy: None\n"]
 
 
 def test_unsandboxed_every_report_says_so(graded) -> None:

@@ -26,6 +26,9 @@ flaky test is not accepted in this project.
    (``zmq.asyncio.Socket._schedule_remaining_events``), which wakes the
    waiting receive.  It touches private pyzmq API, so it checks that the
    method exists and the versions are the ones it was verified with.
+
+Not a fix but a saving: the kernels nbval starts, like the grader's
+(``_launch.py``), run without debugpy (:func:`without_debugger`).
 """
 
 from __future__ import annotations
@@ -144,14 +147,53 @@ def install_nbclient_stall_fix() -> bool:
 # Loaded with ``pytest -p rlcourse.grading._kernel`` for nbval runs (see the Makefile).
 
 
+#: What ``python -m ipykernel_launcher`` does, except that debugpy cannot be imported: ipykernel then
+#: starts without its debugger, which nothing here uses, and importing debugpy is 0.7 s of CPU out of
+#: the 2 s a kernel takes to start (every notebook nbval checks starts one).
+LAUNCH_WITHOUT_DEBUGGER = (
+    "import sys; del sys.path[0]; sys.modules['debugpy'] = None; "
+    "from ipykernel import kernelapp; kernelapp.launch_new_instance()"
+)
+
+
+def without_debugger(argv: list[str]) -> list[str]:
+    """A kernel command with ``-m ipykernel_launcher`` replaced by :data:`LAUNCH_WITHOUT_DEBUGGER`.
+
+    Any other command is returned unchanged.
+
+    Examples
+    --------
+    >>> without_debugger(["python", "-m", "ipykernel_launcher", "-f", "{connection_file}"])[1]
+    '-c'
+    >>> without_debugger(["julia", "kernel.jl", "{connection_file}"])
+    ['julia', 'kernel.jl', '{connection_file}']
+    """
+    for i in range(len(argv) - 1):
+        if argv[i : i + 2] == ["-m", "ipykernel_launcher"]:
+            return [*argv[:i], "-c", LAUNCH_WITHOUT_DEBUGGER, *argv[i + 2 :]]
+    return list(argv)
+
+
 def pytest_configure(config: Any) -> None:  # pragma: no cover - exercised by make test
-    """Make nbval retry a kernel start that lost a port race."""
+    """Make nbval retry a kernel start that lost a port race, and start its kernels without debugpy."""
     try:
         import nbval.kernel
     except ImportError:
         return
     if not getattr(nbval.kernel.start_new_kernel, "__rlcourse_retry__", False):
         nbval.kernel.start_new_kernel = retry_kernel_start(nbval.kernel.start_new_kernel)
+    manager = nbval.kernel.NbvalKernelspecManager
+    if not getattr(manager.get_kernel_spec, "__rlcourse_fix__", False):
+        original = manager.get_kernel_spec
+
+        @functools.wraps(original)
+        def get_kernel_spec(self: Any, kernel_name: str) -> Any:
+            spec = original(self, kernel_name)
+            spec.argv = without_debugger(spec.argv)
+            return spec
+
+        get_kernel_spec.__rlcourse_fix__ = True  # type: ignore[attr-defined]
+        manager.get_kernel_spec = get_kernel_spec
 
 
 def stabilise_widget_ids(nb: Any) -> Any:

@@ -71,6 +71,11 @@ def main():
     audit.install(moved, config["audit"], harness)
     del sys.modules["_rlcourse_grader_harness"], sys.modules["_rlcourse_grader_audit"]
 
+    # No debugger in a graded kernel: debugpy would listen on a TCP port inside the submission's
+    # process, and importing it is 0.7 s of the kernel's 2 s start (ipykernel runs without it when
+    # the import fails, and its kernel_info then leaves "debugger" out of supported_features).
+    sys.modules["debugpy"] = None
+
     from ipykernel import kernelapp
 
     kernelapp.launch_new_instance()
