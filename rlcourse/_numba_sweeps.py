@@ -138,3 +138,42 @@ def affine(indptr, indices, data, b, gamma, x, out):  # pragma: no cover - compi
             acc += data[k] * x[np.uint64(indices[k])]
             k += ONE
         out[i] = b[i] + gamma * acc
+
+
+@numba.njit(cache=True, nogil=True, boundscheck=False)
+def policy_sweeps(indptr, indices, data, b, gamma, n_actions, policy, u, k):  # pragma: no cover - compiled
+    """``k`` backups of one policy from ``u``: ``u <- b_pi + gamma * (P_pi @ u)``, returned as a new array.
+
+    ``P_pi`` and ``b_pi`` are the rows ``s * n_actions + policy[s]`` of the CSR matrix and of ``b``,
+    gathered once into contiguous arrays (a ``1/n_actions`` of the matrix), so that each of the
+    ``k`` sweeps streams through them as :func:`affine` does; ``u`` is only read.  One call per
+    improvement of modified policy iteration, where scipy's row indexing and a call per sweep
+    cost as much as the sweeps on small MDPs.
+    """
+    S = policy.size
+    rows = np.empty(S, dtype=np.uint64)
+    ptr = np.empty(S + 1, dtype=np.uint64)
+    ptr[0] = 0
+    for s in range(S):
+        r = np.uint64(s) * np.uint64(n_actions) + np.uint64(policy[s])
+        rows[s] = r
+        ptr[s + 1] = ptr[s] + (np.uint64(indptr[r + ONE]) - np.uint64(indptr[r]))
+    P_indices = np.empty(ptr[S], dtype=indices.dtype)
+    P_data = np.empty(ptr[S])
+    b_pi = np.empty(S)
+    for s in range(S):
+        r = rows[s]
+        k0 = np.uint64(indptr[r])
+        o = ptr[s]
+        j = np.uint64(0)
+        while o + j < ptr[s + ONE]:
+            P_indices[o + j] = indices[k0 + j]
+            P_data[o + j] = data[k0 + j]
+            j += ONE
+        b_pi[s] = b[r]
+    x, y = np.empty(S), np.empty(S)
+    affine(ptr, P_indices, P_data, b_pi, gamma, u, x)
+    for _ in range(k - 1):
+        affine(ptr, P_indices, P_data, b_pi, gamma, x, y)
+        x, y = y, x
+    return x

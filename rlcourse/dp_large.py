@@ -259,25 +259,33 @@ def modified_policy_iteration(
     Starts from ``v`` (overwritten) and returns ``(T v_n, v_n, history)``.  The ``k``
     evaluation sweeps of each greedy policy read only its rows of ``P`` (a ``1/A`` of them).
     """
-    S, A = mdp.n_states, mdp.n_actions
+    S = mdp.n_states
     sweeps = _Sweeps(mdp)
     T_v = np.empty(S)
     policy = np.empty(S, dtype=np.intp)
-    first_rows = np.arange(S) * A
     history = []
     for n in progress_bar(range(1, max_iter + 1), progress, "modified policy iteration"):
         history.append(sweeps.sweep(v, T_v, policy if k else None))  # T v, and its greedy policy
         if history[-1] <= threshold or n == max_iter:
             break
-        u = T_v
-        if k:
-            rows = first_rows + policy
-            P_pi, r_pi = mdp.P_cont[rows], mdp.R.reshape(S * A)[rows]
-            for _ in range(k):
-                u = _affine(P_pi, u, mdp.gamma, r_pi)  # T_pi u = r_pi + gamma P_pi u
-            del P_pi
+        u = _policy_sweeps(mdp, policy, T_v, k) if k else T_v  # T_pi applied k times
         v, T_v = u, v
     return T_v, v, history
+
+
+def _policy_sweeps(mdp: Any, policy: np.ndarray, u: np.ndarray, k: int) -> np.ndarray:
+    """``k`` evaluation sweeps of ``policy`` from ``u`` (only read): ``u <- r_pi + gamma P_pi u``, reading only its rows of ``P``."""
+    S, A = mdp.n_states, mdp.n_actions
+    P = mdp.P_cont
+    kernels = compiled_kernels()
+    if kernels is not None:  # gathered and swept in one compiled call
+        b = np.ascontiguousarray(mdp.R).reshape(S * A)
+        return kernels.policy_sweeps(unsigned(P.indptr), unsigned(P.indices), P.data, b, mdp.gamma, A, policy, u, k)
+    rows = np.arange(S) * A + policy
+    P_pi, r_pi = P[rows], mdp.R.reshape(S * A)[rows]
+    for _ in range(k):
+        u = _affine(P_pi, u, mdp.gamma, r_pi)
+    return u
 
 
 # ----------------------------------------------------------------------

@@ -392,9 +392,13 @@ def test_the_compiled_kernels_take_32_and_64_bit_indices():
         assert indices.dtype == (np.uint32 if dtype is np.int32 else np.uint64)
         change = kernels.sweep(indptr, indices, P.data, mdp.R.ravel(), 0.9, v, out, 3, policy)
         kernels.affine(indptr, indices, P.data, mdp.R.ravel(), 0.9, v, y)
-        results.append((change, out, policy, y))
+        twice = kernels.policy_sweeps(indptr, indices, P.data, mdp.R.ravel(), 0.9, 3, policy, v, 2)
+        results.append((change, out, policy, y, twice))
         np.testing.assert_array_equal(out, bellman_backup(mdp, v).max(axis=1))
         np.testing.assert_array_equal(y, bellman_backup(mdp, v).ravel())
+        P_pi, r_pi = policy_chain(mdp, policy)
+        once = r_pi + 0.9 * (P_pi @ v)
+        np.testing.assert_array_equal(twice, r_pi + 0.9 * (P_pi @ once))  # the lecture's T_pi, twice
     assert results[0][0] == results[1][0]
     for a, b in zip(results[0][1:], results[1][1:]):
         np.testing.assert_array_equal(a, b)
