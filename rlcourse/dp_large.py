@@ -274,7 +274,7 @@ def modified_policy_iteration(
 
 
 def _policy_sweeps(mdp: Any, policy: np.ndarray, u: np.ndarray, k: int) -> np.ndarray:
-    """``k`` evaluation sweeps of ``policy`` from ``u`` (only read): ``u <- r_pi + gamma P_pi u``, reading only its rows of ``P``."""
+    """``k`` evaluation sweeps of ``policy`` from ``u`` (only read): ``u <- r_pi + gamma P_pi u``, on its rows of ``P`` only."""
     S, A = mdp.n_states, mdp.n_actions
     P = mdp.P_cont
     kernels = compiled_kernels()
