@@ -583,3 +583,30 @@ def test_the_stored_copy_caps_long_outputs_and_stays_a_valid_notebook(tmp_path: 
     }
     write_submission(tmp_path, report, stored)
     nbformat.validate(nbformat.read(tmp_path / "graded.ipynb", as_version=4))
+
+
+def test_a_submission_s_report_is_written_last(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """A run killed between two of a submission's files leaves no report.json: --resume grades it again
+    (a report beside a missing results.json was counted as kept by one and graded again by the other)."""
+    from rlcourse.grading import report as reporting
+
+    written: list[str] = []
+    atomic = reporting._atomic_write
+    monkeypatch.setattr(
+        reporting, "_atomic_write", lambda path, data: (written.append(path.name), atomic(path, data))[1]
+    )
+    report = {
+        "submission": "x",
+        "errors": [],
+        "questions": [],
+        "flags": [],
+        "score": 0.0,
+        "status": "graded",
+        "assignment": "a",
+        "max_score": 0.0,
+        "written_points": 0.0,
+    }
+    digests = reporting.write_submission(tmp_path, report, nbformat.v4.new_notebook())
+    assert written == ["graded.ipynb", "results.json", "report.json"]
+    assert digests["report"] == hashlib.sha256((tmp_path / "report.json").read_bytes()).hexdigest()
+    assert digests["results"] == hashlib.sha256((tmp_path / "results.json").read_bytes()).hexdigest()

@@ -272,7 +272,11 @@ def _json_bytes(value: Any) -> bytes:
 
 
 def write_submission(folder: Path, report: dict, stored: Any) -> dict[str, str]:
-    """``report.json``, ``results.json`` and (when it ran) ``graded.ipynb`` in ``folder``; their SHA-256."""
+    """``report.json``, ``results.json`` and (when it ran) ``graded.ipynb`` in ``folder``; their SHA-256.
+
+    Each file is written and renamed, and ``report.json`` last: a folder with a report holds all of
+    the submission's files, however the run was stopped (``--resume`` keeps such a folder).
+    """
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
     if stored is not None:
@@ -285,10 +289,8 @@ def write_submission(folder: Path, report: dict, stored: Any) -> dict[str, str]:
             report["errors"].append(f"the executed copy could not be stored ({type(err).__name__}: {err})")
     else:
         (folder / "graded.ipynb").unlink(missing_ok=True)  # not a copy of an earlier run
-    return {
-        "report": _atomic_write(folder / "report.json", _json_bytes(report)),
-        "results": _atomic_write(folder / "results.json", _json_bytes(gradescope(report))),
-    }
+    results = _atomic_write(folder / "results.json", _json_bytes(gradescope(report)))
+    return {"report": _atomic_write(folder / "report.json", _json_bytes(report)), "results": results}
 
 
 def _gradebook_rows(reports: Sequence[dict], digests: Sequence[dict[str, str]]) -> tuple[list[str], list[list[str]]]:
