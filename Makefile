@@ -26,10 +26,14 @@ JOBS     ?= 2
 # Workers of the unit tests. They wait much of the time (kernels starting, graders' timeouts, a Dask
 # cluster), but 4 workers were slower here than 2 (8.5 min against 7.3 for make test): each imports everything.
 UNIT_JOBS ?= 2
+# Each worker takes the next notebook (--dist loadfile) in the order given (--no-loadscope-reorder; by
+# default xdist puts the notebooks with the most cells first): the five that take longest come first, so that
+# none of them starts last, with the other worker idle.
 NBVAL    := $(BIN)/pytest -p rlcourse.grading._kernel --nbval --nbval-current-env \
             --nbval-cell-timeout=600 --nbval-sanitize-with tests/nbval_sanitize.cfg \
-            -n $(JOBS) --dist loadfile -q
-NOTEBOOK_DIRS := book exercises
+            -n $(JOBS) --dist loadfile --no-loadscope-reorder -q
+NOTEBOOK_DIRS := book/dqn.ipynb book/q_learning.ipynb book/walker_case_study.ipynb \
+                 book/sarsa_vs_q_learning.ipynb book/neural_networks.ipynb book exercises
 CHROMIUM := $(shell command -v chromium || command -v chromium-browser)
 INSTALL_CHROMIUM := on Debian or Ubuntu: sudo apt-get install chromium
 
@@ -116,9 +120,11 @@ lint: $(STAMP)
 	$(BIN)/ruff format --check .
 
 # --dist loadscope: each test module on one worker, so that the grading tests' module fixtures (each grades
-# a class of submissions in fresh kernels) are built once, not once per worker.
+# a class of submissions in fresh kernels) are built once, not once per worker; the modules marked slow
+# first (tests/conftest.py), in that order (--no-loadscope-reorder: by default the modules with the most
+# tests go first, and the longest module, the Dask one, started last).
 unit: $(STAMP)
-	$(BIN)/pytest -q -m "not browser" --doctest-modules -n $(UNIT_JOBS) --dist loadscope rlcourse tests
+	$(BIN)/pytest -q -m "not browser" --doctest-modules -n $(UNIT_JOBS) --dist loadscope --no-loadscope-reorder rlcourse tests
 
 nbval: $(STAMP)
 	$(NBVAL) $(NOTEBOOK_DIRS)

@@ -307,6 +307,7 @@ def test_termination_stops_the_bootstrap(replay):
 # ----------------------------------------------------------------------
 
 
+@pytest.mark.slow  # 20,000 steps of training: about 15 s
 def test_dqn_learns_cartpole():
     # The default configuration but half its 40 000 steps (exploration still decays over the first
     # 10 000), seed 0: the greedy policy balances for 172 steps on average over 10 evaluation

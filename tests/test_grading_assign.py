@@ -15,6 +15,8 @@ from rlcourse.grading.assign import assign, is_unmodified
 
 ROOT = Path(__file__).resolve().parents[1]
 
+pytestmark = pytest.mark.slow  # assign executes the committed homework: about 40 s
+
 
 def tiny_source() -> nbformat.NotebookNode:
     cells = [

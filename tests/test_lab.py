@@ -30,6 +30,8 @@ BIN = Path(sys.executable).parent
 JUPYTER = BIN / "jupyter"
 HOMEWORK = ROOT / "exercises" / "hw2_mdp.ipynb"
 
+pytestmark = pytest.mark.slow  # starts JupyterLab and a kernel: about 15 s
+
 
 def _free_port() -> int:
     with socket.socket() as s:
