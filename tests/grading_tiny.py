@@ -1,5 +1,5 @@
-"""A tiny homework for the tests of grading at scale (Dask, --resume, Gradescope): each submission grades in
-about a second.
+"""A tiny homework for the tests of ``rlcourse assign`` and of grading at scale (Dask, --resume, Gradescope):
+each submission grades in about a second.
 
 Two questions of HW2's bank (the Bellman backup, 4 points with a hidden case; the notation letter, 1 point,
 its answer in the hidden region), written as a source notebook; :func:`write_class` makes a class of
@@ -22,8 +22,8 @@ SOLVED_BACKUP = "def bellman_backup(mdp, v):\n    P = np.array(mdp.P)\n    P[mdp
 WRONG_BACKUP = "def bellman_backup(mdp, v):\n    return mdp.R + mdp.gamma * np.array(mdp.P) @ v"
 
 
-def source(name: str = "tiny") -> nbformat.NotebookNode:
-    """The source notebook (solutions and hidden tests)."""
+def source(name: str = "tiny", *, notation: bool = True) -> nbformat.NotebookNode:
+    """The source notebook (solutions and hidden tests); ``notation=False``: the Bellman backup alone."""
     cells = [
         new_markdown_cell(f"# {name}: a tiny homework"),
         new_code_cell("import numpy as np\nfrom rlcourse.grading import check"),
@@ -38,24 +38,29 @@ def source(name: str = "tiny") -> nbformat.NotebookNode:
             'hidden_cases("hw2.bellman_backup", bellman_backup, [Case("secret", {"mdp": make("two_state"), '
             '"v": [1.0, 2.0]})])\n### END HIDDEN TESTS'
         ),
-        new_code_cell(
-            '### BEGIN SOLUTION\n### STUB: answer_notation = None  # "a", "b", "c" or "d"\n'
-            'answer_notation = "b"\n### END SOLUTION'
-        ),
-        new_code_cell(
-            'check("hw2.notation", answer_notation)\n### BEGIN HIDDEN TESTS\n'
-            "from rlcourse.grading import Case, hidden_cases\n"
-            'hidden_cases("hw2.notation", answer_notation, [Case("the right letter", {}, points=1, '
-            'options={"answer": "b"})])\n### END HIDDEN TESTS'
-        ),
     ]
     metas = [
         {"id": "t.setup", "kind": "setup"},
         {"id": "hw2.bellman_backup", "kind": "solution"},
         {"id": "hw2.bellman_backup.check", "kind": "check", "points": 4},
-        {"id": "hw2.notation", "kind": "solution"},
-        {"id": "hw2.notation.check", "kind": "check", "points": 1},
     ]
+    if notation:
+        cells += [
+            new_code_cell(
+                '### BEGIN SOLUTION\n### STUB: answer_notation = None  # "a", "b", "c" or "d"\n'
+                'answer_notation = "b"\n### END SOLUTION'
+            ),
+            new_code_cell(
+                'check("hw2.notation", answer_notation)\n### BEGIN HIDDEN TESTS\n'
+                "from rlcourse.grading import Case, hidden_cases\n"
+                'hidden_cases("hw2.notation", answer_notation, [Case("the right letter", {}, points=1, '
+                'options={"answer": "b"})])\n### END HIDDEN TESTS'
+            ),
+        ]
+        metas += [
+            {"id": "hw2.notation", "kind": "solution"},
+            {"id": "hw2.notation.check", "kind": "check", "points": 1},
+        ]
     for cell, meta in zip(cells[1:], metas):
         cell.metadata["rlcourse"] = meta
     for i, cell in enumerate(cells):

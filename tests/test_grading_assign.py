@@ -6,9 +6,10 @@ import subprocess
 import sys
 from pathlib import Path
 
+import grading_tiny as tiny
 import nbformat
 import pytest
-from nbformat.v4 import new_code_cell, new_markdown_cell, new_notebook
+from nbformat.v4 import new_code_cell, new_notebook
 
 from rlcourse.cli import main
 from rlcourse.grading.assign import assign, is_unmodified
@@ -16,44 +17,12 @@ from rlcourse.grading.assign import assign, is_unmodified
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def tiny_source() -> nbformat.NotebookNode:
-    cells = [
-        new_markdown_cell("# A tiny homework"),
-        new_code_cell("import numpy as np\nfrom rlcourse.grading import check"),
-        new_code_cell(
-            "def bellman_backup(mdp, v):\n    ### BEGIN SOLUTION\n    ### HINT: R + gamma P v\n"
-            "    P = np.array(mdp.P)\n    P[mdp.terminal] = 0\n    return mdp.R + mdp.gamma * P @ v\n"
-            "    ### END SOLUTION"
-        ),
-        new_code_cell(
-            'check("hw2.bellman_backup", bellman_backup)\n### BEGIN HIDDEN TESTS\n'
-            "from rlcourse.grading import Case, hidden_cases, make\n"
-            'hidden_cases("hw2.bellman_backup", bellman_backup, [Case("secret", {"mdp": make("two_state"), '
-            '"v": [1.0, 2.0]})])\n### END HIDDEN TESTS'
-        ),
-    ]
-    for cell, meta in zip(
-        cells[1:],
-        [
-            {"id": "t.setup", "kind": "setup"},
-            {"id": "hw2.bellman_backup", "kind": "solution"},
-            {"id": "hw2.bellman_backup.check", "kind": "check", "points": 4},
-        ],
-    ):
-        cell.metadata["rlcourse"] = meta
-    for i, cell in enumerate(cells):
-        cell["id"] = f"cell-{i}"
-    nb = new_notebook(cells=cells)
-    nb.metadata["kernelspec"] = {"name": "python3", "display_name": "Python 3", "language": "python"}
-    return nb
-
-
 @pytest.fixture(scope="module")
 def generated(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Path, str]:
     root = tmp_path_factory.mktemp("assign")
     source, out = root / "source", root / "out"
     source.mkdir()
-    nbformat.write(tiny_source(), source / "tiny.ipynb")
+    nbformat.write(tiny.source(notation=False), source / "tiny.ipynb")
     (result,) = assign(source, out, log=lambda message: None)
     assert result.status == "written"
     return source, out, (out / "tiny.ipynb").read_text(encoding="utf-8")
@@ -109,7 +78,7 @@ def test_a_notebook_assign_did_not_write_is_not_overwritten(generated, tmp_path:
 
 
 def test_bad_markers_fail_before_anything_is_written(tmp_path: Path, capsys) -> None:
-    nb = tiny_source()
+    nb = tiny.source(notation=False)
     nb.cells[2].source = nb.cells[2].source.replace("    ### END SOLUTION", "")
     (tmp_path / "source").mkdir()
     nbformat.write(nb, tmp_path / "source" / "tiny.ipynb")
@@ -120,7 +89,7 @@ def test_bad_markers_fail_before_anything_is_written(tmp_path: Path, capsys) -> 
 
 
 def test_a_wrong_instructor_solution_is_refused_naming_the_question_and_the_case(tmp_path: Path, capsys) -> None:
-    nb = tiny_source()
+    nb = tiny.source(notation=False)
     # the terminal rows of P used: the public two-state case has no terminal state and passes, the 4x3 one fails
     nb.cells[2].source = nb.cells[2].source.replace("    P[mdp.terminal] = 0\n", "")
     (tmp_path / "source").mkdir()
@@ -139,7 +108,7 @@ def test_a_wrong_instructor_solution_is_refused_naming_the_question_and_the_case
 def test_a_hidden_case_no_solution_passes_is_refused(tmp_path: Path) -> None:
     from rlcourse.grading.assign import SolutionsFail
 
-    nb = tiny_source()
+    nb = tiny.source(notation=False)
     # a multiple-choice question whose hidden answer is not the solution's letter
     nb.cells.append(new_code_cell('### BEGIN SOLUTION\nanswer_notation = "a"\n### END SOLUTION'))
     nb.cells.append(
