@@ -7,6 +7,7 @@ random numbers: the tests of the learners must accept them although they never r
 
 from __future__ import annotations
 
+import functools
 import math
 from pathlib import Path
 
@@ -143,30 +144,39 @@ def stopping_threshold(gamma, tol):
 # ----------------------------------------------------------------------
 
 
+#: The points of every question: what the source notebook declares and a full-marks submission gets.
+FULL = {
+    "hw3.td_update": 5,
+    "hw3.td_prediction": 9,
+    "hw3.epsilon_greedy": 7,
+    "hw3.q_update": 6,
+    "hw3.q_learning": 13,
+    "hw3.coverage_features": 5,
+    "hw3.least_squares": 8,
+    "hw3.ridge": 8,
+    "hw3.soft_threshold": 6,
+    "hw3.lasso_ista": 13,
+    "hw3.sweeps": 5,
+    "hw3.stopping": 3,
+    "hw3.contraction": 2,
+}
+
+
+@functools.cache
+def hw3_source():
+    """The parsed source notebook (read once)."""
+    return parse_source(nbformat.read(SOURCE / "hw3_rl.ipynb", as_version=4), "hw3_rl.ipynb")
+
+
 def all_cases(question_id):
     """The public and the hidden cases of a HW3 question."""
-    source = parse_source(nbformat.read(SOURCE / "hw3_rl.ipynb", as_version=4), "hw3_rl.ipynb")
-    return list(get_question(question_id).cases) + list(source.questions[question_id].hidden)
+    return list(get_question(question_id).cases) + list(hw3_source().questions[question_id].hidden)
 
 
 def test_the_source_notebook_declares_every_question_with_its_points() -> None:
-    source = parse_source(nbformat.read(SOURCE / "hw3_rl.ipynb", as_version=4), "hw3_rl.ipynb")
+    source = hw3_source()
     points = {qid: qc.points for qid, qc in source.questions.items()}
-    assert points == {
-        "hw3.td_update": 5,
-        "hw3.td_prediction": 9,
-        "hw3.epsilon_greedy": 7,
-        "hw3.q_update": 6,
-        "hw3.q_learning": 13,
-        "hw3.coverage_features": 5,
-        "hw3.least_squares": 8,
-        "hw3.ridge": 8,
-        "hw3.soft_threshold": 6,
-        "hw3.lasso_ista": 13,
-        "hw3.sweeps": 5,
-        "hw3.stopping": 3,
-        "hw3.contraction": 2,
-    }
+    assert points == FULL
     assert sum(points[q] for q in list(points)[:5]) == 40  # problem 1
     assert sum(points[q] for q in list(points)[5:10]) == 40  # problem 2
     assert [c.points for c in source.written] == [10.0]  # problem 3: 10 by hand + 10 automatic
@@ -189,10 +199,8 @@ def test_every_public_and_hidden_case_accepts_the_answers_written_here() -> None
         "hw3.stopping": stopping_threshold,
         "hw3.contraction": "c",
     }
-    source = parse_source(nbformat.read(SOURCE / "hw3_rl.ipynb", as_version=4), "hw3_rl.ipynb")
     for qid, answer in answers.items():
-        question = get_question(qid)
-        assert_all_pass(qid, answer, list(question.cases) + list(source.questions[qid].hidden))
+        assert_all_pass(qid, answer, all_cases(qid))
 
 
 # ----------------------------------------------------------------------
@@ -770,23 +778,6 @@ def points(report: dict) -> dict[str, float]:
 
 def question(report: dict, qid: str) -> dict:
     return next(q for q in report["questions"] if q["id"] == qid)
-
-
-FULL = {
-    "hw3.td_update": 5,
-    "hw3.td_prediction": 9,
-    "hw3.epsilon_greedy": 7,
-    "hw3.q_update": 6,
-    "hw3.q_learning": 13,
-    "hw3.coverage_features": 5,
-    "hw3.least_squares": 8,
-    "hw3.ridge": 8,
-    "hw3.soft_threshold": 6,
-    "hw3.lasso_ista": 13,
-    "hw3.sweeps": 5,
-    "hw3.stopping": 3,
-    "hw3.contraction": 2,
-}
 
 
 @pytest.mark.slow
