@@ -121,20 +121,24 @@ ANSWERS = {
 }
 
 
+#: The points of every question: what the source notebook declares and a full-marks submission gets.
+FULL = {
+    "walker_project.forward_kinematics": 5,
+    "walker_project.base_change": 4,
+    "walker_project.reward_eq12": 8,
+    "walker_project.reward_eq13": 7,
+    "walker_project.episode_rewards": 10,
+    "walker_project.train_walkers": 8,
+}
+
+
 @pytest.fixture(scope="module")
 def source():
     return parse_source(nbformat.read(SOURCE / "walker_project.ipynb", as_version=4), "walker_project.ipynb")
 
 
 def test_the_source_notebook_declares_every_question_with_its_points(source) -> None:
-    assert {q: qc.points for q, qc in source.questions.items()} == {
-        "walker_project.forward_kinematics": 5,
-        "walker_project.base_change": 4,
-        "walker_project.reward_eq12": 8,
-        "walker_project.reward_eq13": 7,
-        "walker_project.episode_rewards": 10,
-        "walker_project.train_walkers": 8,
-    }
+    assert {q: qc.points for q, qc in source.questions.items()} == FULL
     assert [(c.id, c.points, len(c.rubric)) for c in source.written] == [("walker_project.reflection", 8.0, 4)]
     assert all(len(qc.hidden) >= 2 for qc in source.questions.values())
 
@@ -444,14 +448,6 @@ PARTIAL = (
     "walker_project.reward_eq12",
     "walker_project.reward_eq13",
 )
-FULL = {
-    "walker_project.forward_kinematics": 5,
-    "walker_project.base_change": 4,
-    "walker_project.reward_eq12": 8,
-    "walker_project.reward_eq13": 7,
-    "walker_project.episode_rewards": 10,
-    "walker_project.train_walkers": 8,
-}
 
 
 def solutions() -> dict[str, str]:
