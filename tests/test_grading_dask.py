@@ -32,6 +32,7 @@ from pathlib import Path
 import grading_tiny as tiny
 import nbformat
 import pytest
+from grading_command import CLI, grade_argv
 
 from rlcourse.cli import main
 from rlcourse.grading._cluster import ClusterError
@@ -213,16 +214,10 @@ def test_a_killed_run_then_resume_grades_only_the_missing_ones_even_when_a_worke
     n = 6
     paths, reference = school["paths"][:n], school["reports"][:n]
     out = tmp_path / "out"
-    cmd = [
-        sys.executable,
-        "-m",
-        "rlcourse.cli",
-        "grade",
-        *map(str, paths),
-        "--source",
-        str(school["source"]),
-        "--out",
-        str(out),
+    cmd = CLI + grade_argv(
+        paths,
+        school["source"],
+        out,
         "--dask",
         cluster.scheduler.address,
         "--no-progress",
@@ -230,7 +225,7 @@ def test_a_killed_run_then_resume_grades_only_the_missing_ones_even_when_a_worke
         "30",
         "--timeout-total",
         "120",
-    ]
+    )
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, start_new_session=True)
     try:
         deadline = time.monotonic() + 300
@@ -332,22 +327,7 @@ def test_an_unreachable_scheduler_is_a_clear_error_at_once_and_nothing_is_writte
     with pytest.raises(ClusterError, match=rf"cannot reach the Dask scheduler at {address} \(ConnectionRefused"):
         grade(school["paths"][:2], school["source"], out, dask=address, options=OPTIONS, progress=False)
     assert time.monotonic() - start < 30
-    assert (
-        main(
-            [
-                "grade",
-                *map(str, school["paths"][:2]),
-                "--source",
-                str(school["source"]),
-                "--out",
-                str(out),
-                "--dask",
-                address,
-                "--no-progress",
-            ]
-        )
-        == 2
-    )
+    assert main(grade_argv(school["paths"][:2], school["source"], out, "--dask", address, "--no-progress")) == 2
     assert "is `dask scheduler` running there" in capsys.readouterr().err
     assert not out.exists()
 

@@ -17,6 +17,7 @@ from pathlib import Path
 
 import nbformat
 import pytest
+from grading_command import grade_argv
 
 from rlcourse.cli import main
 from rlcourse.grading.grade import GradeOptions, grade, verify
@@ -526,37 +527,12 @@ def test_jobs_1_gives_the_same_reports_as_jobs_2(graded, tmp_path: Path) -> None
 
 
 def test_the_command_line(graded, tmp_path: Path, capsys) -> None:
-    status = main(
-        [
-            "grade",
-            str(graded["paths"]["partial"]),
-            "--source",
-            str(SOURCE),
-            "--out",
-            str(tmp_path),
-            "--timeout-cell",
-            "20",
-            "--no-progress",
-        ]
-    )
+    status = main(grade_argv([graded["paths"]["partial"]], SOURCE, tmp_path, "--timeout-cell", "20", "--no-progress"))
     assert status == 0
     out = capsys.readouterr().out
     assert "partial (hw2_mdp): 10/25 automatic points, 3 more graded by hand" in out
     assert json.loads((tmp_path / "partial" / "report.json").read_text())["score"] == 10
-    assert (
-        main(
-            [
-                "grade",
-                str(graded["paths"]["unreadable"]),
-                "--source",
-                str(SOURCE),
-                "--out",
-                str(tmp_path),
-                "--no-progress",
-            ]
-        )
-        == 1
-    )
+    assert main(grade_argv([graded["paths"]["unreadable"]], SOURCE, tmp_path, "--no-progress")) == 1
 
 
 def test_the_stored_copy_caps_long_outputs_and_stays_a_valid_notebook(tmp_path: Path) -> None:

@@ -28,6 +28,7 @@ from pathlib import Path
 import grading_attacks as attacks
 import nbformat
 import pytest
+from grading_command import CLI, grade_argv
 
 from rlcourse.grading import _sandbox
 
@@ -111,22 +112,16 @@ def prepare(root: Path, mode: str, port: int) -> dict:
     }
     for name, nb in notebooks.items():
         nbformat.write(nb, subs / f"{name}.ipynb")
-    cmd = [
-        sys.executable,
-        "-m",
-        "rlcourse.cli",
-        "grade",
-        *[str(subs / f"{n}.ipynb") for n in notebooks],
-        "--source",
-        str(source),
-        "--out",
-        str(out),
+    cmd = CLI + grade_argv(
+        [subs / f"{n}.ipynb" for n in notebooks],
+        source,
+        out,
         "--sandbox",
         mode,
         "--no-progress",
         "--timeout-cell",
         "30",
-    ]
+    )
     env = dict(os.environ, PYTHONPATH=str(package))
     return {
         "root": root,
@@ -176,7 +171,7 @@ def graded(tmp_path_factory: pytest.TempPathFactory) -> dict:
             run["after"] = {"out": tree(run["out"]), "source": tree(run["source"]), "package": tree(run["package"])}
             run["received"] = list(listeners[mode].received)
             run["verify"] = subprocess.run(
-                [sys.executable, "-m", "rlcourse.cli", "grade", "--verify", str(run["out"])],
+                [*CLI, "grade", "--verify", str(run["out"])],
                 capture_output=True,
                 text=True,
             )
@@ -336,20 +331,7 @@ def _grade_with_path(tmp_path: Path, path_dir: Path, mode: str) -> subprocess.Co
     out = tmp_path / "out"
     env = dict(os.environ, PATH=str(path_dir))
     return subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "rlcourse.cli",
-            "grade",
-            str(ROOT / "exercises" / "hw2_mdp.ipynb"),
-            "--source",
-            str(SOURCE),
-            "--out",
-            str(out),
-            "--sandbox",
-            mode,
-            "--no-progress",
-        ],
+        CLI + grade_argv([ROOT / "exercises" / "hw2_mdp.ipynb"], SOURCE, out, "--sandbox", mode, "--no-progress"),
         env=env,
         capture_output=True,
         text=True,
