@@ -382,6 +382,18 @@ class TrajectoryResult:
     iterations: int
 
 
+def _trajectory_result(f: Model, x0: np.ndarray, u: np.ndarray, history: list[float]) -> TrajectoryResult:
+    """The result of a run whose last control sequence is ``u``, with the costs ``history`` (one per iterate)."""
+    return frozen_result(
+        TrajectoryResult,
+        u=u,
+        states=rollout(f, x0, u),
+        cost=history[-1],
+        cost_history=np.array(history),
+        iterations=len(history) - 1,
+    )
+
+
 def shooting_descent(
     f: Model,
     cost: Model,
@@ -459,14 +471,7 @@ def shooting_descent(
         grad = sampled_gradient(cost_of_u, u, n_samples=n_samples, sigma=sigma, rng=rng, antithetic=antithetic)
         u = u - alpha * grad  # down the cost (the slide's "+" would climb it)
         history.append(cost_of_u(u))
-    return frozen_result(
-        TrajectoryResult,
-        u=u,
-        states=rollout(f, x0, u),
-        cost=history[-1],
-        cost_history=np.array(history),
-        iterations=n_iters,
-    )
+    return _trajectory_result(f, x0, u, history)
 
 
 def cem(
@@ -561,14 +566,7 @@ def cem(
         elite = samples[np.argsort(costs, kind="stable")[:n_elite]]
         mean, std = elite.mean(axis=0), elite.std(axis=0)
         history.append(shooting_cost(f, cost, final_cost, x0, mean))
-    return frozen_result(
-        TrajectoryResult,
-        u=mean,
-        states=rollout(f, x0, mean),
-        cost=history[-1],
-        cost_history=np.array(history),
-        iterations=n_iters,
-    )
+    return _trajectory_result(f, x0, mean, history)
 
 
 # ----------------------------------------------------------------------
