@@ -907,6 +907,11 @@ COVERAGE_FEATURES = Question(
 # ----------------------------------------------------------------------
 
 
+def _sample(kind: str, **kwargs: Any) -> dict[str, Any]:
+    """``X`` and ``y`` of one sample of the ``regression`` factory: both parts with the same kind, size and seed."""
+    return {part: make("regression", part=part, kind=kind, **kwargs) for part in ("X", "y")}
+
+
 def _ls_expected(X, y) -> dict[str, Any]:
     from rlcourse.regression import least_squares
 
@@ -956,25 +961,16 @@ LEAST_SQUARES = Question(
         Case("three points on the line y = 1 + 2x", {"X": [[1.0, 0.0], [1.0, 1.0], [1.0, 2.0]], "y": [1.0, 3.0, 5.0]}),
         Case(
             "the coverage basis: 40 noisy samples of a sparse cubic",
-            {
-                "X": make("regression", part="X", kind="coverage", n=40, seed=1),
-                "y": make("regression", part="y", kind="coverage", n=40, seed=1),
-            },
+            _sample("coverage", n=40, seed=1),
             points=2,
         ),
         Case(
             "a cubic polynomial fitted to 30 noisy samples of sin(2 pi x)",
-            {
-                "X": make("regression", part="X", kind="polynomial", n=30, seed=2, degree=3),
-                "y": make("regression", part="y", kind="polynomial", n=30, seed=2, degree=3),
-            },
+            _sample("polynomial", n=30, seed=2, degree=3),
         ),
         Case(
             "a degree-11 polynomial on 60 points: condition number about 1e8",
-            {
-                "X": make("regression", part="X", kind="polynomial", n=60, seed=3, degree=11),
-                "y": make("regression", part="y", kind="polynomial", n=60, seed=3, degree=11),
-            },
+            _sample("polynomial", n=60, seed=3, degree=11),
             points=2,
         ),
     ),
@@ -1047,20 +1043,12 @@ RIDGE = Question(
         Case("one feature, one sample: w = x y / (x^2 + lam)", {"X": [[2.0]], "y": [4.0], "lam": 4.0}),
         Case(
             "the coverage basis, lam 0.5",
-            {
-                "X": make("regression", part="X", kind="coverage", n=40, seed=1),
-                "y": make("regression", part="y", kind="coverage", n=40, seed=1),
-                "lam": 0.5,
-            },
+            {**_sample("coverage", n=40, seed=1), "lam": 0.5},
             points=2,
         ),
         Case(
             "a degree-9 polynomial on 20 points, lam 1e-3",
-            {
-                "X": make("regression", part="X", kind="polynomial", n=20, seed=4, degree=9),
-                "y": make("regression", part="y", kind="polynomial", n=20, seed=4, degree=9),
-                "lam": 1e-3,
-            },
+            {**_sample("polynomial", n=20, seed=4, degree=9), "lam": 1e-3},
             points=2,
         ),
     ),
@@ -1248,32 +1236,17 @@ LASSO_ISTA = Question(
         ),
         Case(
             "the coverage basis, lam 2, 5 iterations",
-            {
-                "X": make("regression", part="X", kind="coverage", n=40, seed=1),
-                "y": make("regression", part="y", kind="coverage", n=40, seed=1),
-                "lam": 2.0,
-                "n_iter": 5,
-            },
+            {**_sample("coverage", n=40, seed=1), "lam": 2.0, "n_iter": 5},
             points=3,
         ),
         Case(
             "the coverage basis, lam 2, 2000 iterations (converged: a sparse w)",
-            {
-                "X": make("regression", part="X", kind="coverage", n=40, seed=1),
-                "y": make("regression", part="y", kind="coverage", n=40, seed=1),
-                "lam": 2.0,
-                "n_iter": 2000,
-            },
+            {**_sample("coverage", n=40, seed=1), "lam": 2.0, "n_iter": 2000},
             points=3,
         ),
         Case(
             "a cubic on 30 points, lam 0.1, 50 iterations",
-            {
-                "X": make("regression", part="X", kind="polynomial", n=30, seed=2, degree=3),
-                "y": make("regression", part="y", kind="polynomial", n=30, seed=2, degree=3),
-                "lam": 0.1,
-                "n_iter": 50,
-            },
+            {**_sample("polynomial", n=30, seed=2, degree=3), "lam": 0.1, "n_iter": 50},
             points=2,
         ),
     ),
