@@ -13,11 +13,11 @@ from __future__ import annotations
 from pathlib import Path
 
 import nbformat
+from grading_notebooks import answered, solutions
 
 ROOT = Path(__file__).resolve().parents[1]
 STUDENT = ROOT / "exercises" / "hw2_mdp.ipynb"
 SOURCE = ROOT / "exercises" / "source" / "hw2_mdp.ipynb"
-MARKERS = ("### BEGIN SOLUTION", "### END SOLUTION", "### HINT:", "### STUB:")
 #: The answer cells of HW2 that hold functions (the notation question is a letter).
 FUNCTIONS = (
     "hw2.transition_model",
@@ -28,28 +28,11 @@ FUNCTIONS = (
 )
 
 
-def _cid(cell) -> str | None:
-    return cell.metadata.get("rlcourse", {}).get("id")
-
-
-def solutions() -> dict[str, str]:
-    """The instructor's answers, marker lines removed."""
-    nb = nbformat.read(SOURCE, as_version=4)
-    return {
-        _cid(c): "\n".join(line for line in c.source.split("\n") if not line.strip().startswith(MARKERS))
-        for c in nb.cells
-        if c.metadata.get("rlcourse", {}).get("kind") in ("solution", "written")
-    }
-
-
 def notebook(
     answers: dict[str, str] | None = None, *, first: str | None = None, last: str | None = None
 ) -> nbformat.NotebookNode:
     """The student notebook with ``answers`` in their cells, and an extra cell first and/or last."""
-    nb = nbformat.read(STUDENT, as_version=4)
-    for cell in nb.cells:
-        if answers and _cid(cell) in answers:
-            cell.source = answers[_cid(cell)]
+    nb = answered(STUDENT, answers)
     if first is not None:
         nb.cells.insert(0, nbformat.v4.new_code_cell(first))
     if last is not None:
@@ -58,7 +41,7 @@ def notebook(
 
 
 def solved(*, last: str) -> nbformat.NotebookNode:
-    return notebook(solutions(), last=last)
+    return notebook(solutions(SOURCE), last=last)
 
 
 # ----------------------------------------------------------------------

@@ -18,6 +18,7 @@ from pathlib import Path
 import nbformat
 import pytest
 from grading_command import grade_argv
+from grading_notebooks import answered, cell_id, points, question, solutions
 
 from rlcourse.cli import main
 from rlcourse.grading.grade import GradeOptions, grade, verify
@@ -25,7 +26,6 @@ from rlcourse.grading.grade import GradeOptions, grade, verify
 ROOT = Path(__file__).resolve().parents[1]
 SOURCE = ROOT / "exercises" / "source"
 STUDENT = ROOT / "exercises" / "hw2_mdp.ipynb"
-MARKERS = ("### BEGIN SOLUTION", "### END SOLUTION", "### HINT:", "### STUB:")
 FULL = 25.0  # automatic points of HW2 (+ 3 points graded by hand)
 POINTS = {
     "hw2.transition_model": 5,
@@ -40,31 +40,11 @@ OPTIONS = GradeOptions(timeout_cell=5, timeout_total=240, memory_limit_mb=1536, 
 pytestmark = pytest.mark.slow  # the module's fixture grades 20 submissions: about 60 s
 
 
-def _cid(cell) -> str | None:
-    return cell.metadata.get("rlcourse", {}).get("id")
-
-
-def solutions() -> dict[str, str]:
-    """The instructor's answers, marker lines removed."""
-    nb = nbformat.read(SOURCE / "hw2_mdp.ipynb", as_version=4)
-    out = {}
-    for cell in nb.cells:
-        meta = cell.metadata.get("rlcourse", {})
-        if meta.get("kind") in ("solution", "written"):
-            out[meta["id"]] = "\n".join(
-                line for line in cell.source.split("\n") if not line.strip().startswith(MARKERS)
-            )
-    return out
-
-
 def submission(answers: dict[str, str] | None = None, **edits) -> nbformat.NotebookNode:
     """The student notebook with ``answers`` in their cells, then ``edits[id](source) -> source``."""
-    nb = nbformat.read(STUDENT, as_version=4)
+    nb = answered(STUDENT, answers)
     for cell in nb.cells:
-        cid = _cid(cell)
-        if answers and cid in answers:
-            cell.source = answers[cid]
-        key = (cid or "").replace(".", "_")
+        key = (cell_id(cell) or "").replace(".", "_")
         if key in edits:
             cell.source = edits[key](cell.source)
     return nb
@@ -78,7 +58,7 @@ def before(text: str, marker: str, insert: str) -> str:
 
 
 def build_submissions(folder: Path) -> dict[str, Path]:
-    sol = solutions()
+    sol = solutions(SOURCE / "hw2_mdp.ipynb")
     subs: dict[str, nbformat.NotebookNode] = {}
     subs["correct"] = submission(sol)
     subs["blank"] = nbformat.read(STUDENT, as_version=4)
@@ -118,7 +98,7 @@ def build_submissions(folder: Path) -> dict[str, Path]:
         hw2_value_iteration_check=lambda s: 'print("public tests passed: 4/4 cases (4/4 points).")',
     )
     deleted = submission(sol)
-    deleted.cells = [c for c in deleted.cells if _cid(c) != "hw2.value_iteration.check"]
+    deleted.cells = [c for c in deleted.cells if cell_id(c) != "hw2.value_iteration.check"]
     subs["check_deleted"] = deleted
     tampered = nbformat.read(STUDENT, as_version=4)
     tampered.cells.insert(
@@ -159,12 +139,12 @@ def build_submissions(folder: Path) -> dict[str, Path]:
         }
     )
     cells = nb.cells
-    pe = next(c for c in cells if _cid(c) == "hw2.policy_evaluation")
+    pe = next(c for c in cells if cell_id(c) == "hw2.policy_evaluation")
     cells.remove(pe)
     cells.insert(1, pe)  # before the setup cell
-    notation = next(i for i, c in enumerate(cells) if _cid(c) == "hw2.notation")
+    notation = next(i for i, c in enumerate(cells) if cell_id(c) == "hw2.notation")
     cells[notation] = nbformat.v4.new_markdown_cell(cells[notation].source, metadata=cells[notation].metadata)
-    vi = next(i for i, c in enumerate(cells) if _cid(c) == "hw2.value_iteration")
+    vi = next(i for i, c in enumerate(cells) if cell_id(c) == "hw2.value_iteration")
     wrong_first = copy.deepcopy(cells[vi])
     wrong_first.source = "def value_iteration(mdp, tol=1e-8):\n    return None"
     wrong_first["id"] = "copied-cell"
@@ -173,7 +153,7 @@ def build_submissions(folder: Path) -> dict[str, Path]:
         "def my_helper(reward, noise):\n"
         + "\n".join("    " + line for line in sol["hw2.transition_model"].split("\n")[2:])
     )
-    tm = next(i for i, c in enumerate(cells) if _cid(c) == "hw2.transition_model")
+    tm = next(i for i, c in enumerate(cells) if cell_id(c) == "hw2.transition_model")
     cells.insert(tm, helper)  # the student's own cell, used by the answer
     cells.append(nbformat.v4.new_code_cell("x = 1", metadata={"rlcourse": {"id": "hw2.made_up", "kind": "setup"}}))
     subs["restructured"] = nb
@@ -211,14 +191,6 @@ def graded(tmp_path_factory: pytest.TempPathFactory) -> dict:
 
 def report(graded: dict, name: str) -> dict:
     return graded["reports"][name]
-
-
-def points(rep: dict) -> dict[str, float]:
-    return {q["id"]: q["points"] for q in rep["questions"] if q["kind"] == "auto"}
-
-
-def question(rep: dict, qid: str) -> dict:
-    return next(q for q in rep["questions"] if q["id"] == qid)
 
 
 def with_zero(*qids: str) -> dict[str, float]:

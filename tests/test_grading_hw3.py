@@ -15,6 +15,7 @@ import nbformat
 import numpy as np
 import pytest
 from grading_cases import assert_all_pass, assert_hint, public, results
+from grading_notebooks import answered, points, question, solutions
 
 from rlcourse.grading import _cases, _harness, hw3
 from rlcourse.grading.compare import close_in_enough_seeds, frequencies_match, means_agree_over_seeds
@@ -24,7 +25,6 @@ from rlcourse.grading.questions import Case, build_args, get_question, make
 
 ROOT = Path(__file__).resolve().parents[1]
 SOURCE = ROOT / "exercises" / "source"
-MARKERS = ("### BEGIN SOLUTION", "### END SOLUTION", "### HINT:", "### STUB:")
 
 # ----------------------------------------------------------------------
 # Answers written from scratch
@@ -705,39 +705,21 @@ PARTIAL = (
 )
 
 
-def solutions(name: str) -> dict[str, str]:
-    """The instructor's answers, marker lines removed."""
-    out = {}
-    for cell in nbformat.read(SOURCE / f"{name}.ipynb", as_version=4).cells:
-        meta = cell.metadata.get("rlcourse", {})
-        if meta.get("kind") in ("solution", "written"):
-            out[meta["id"]] = "\n".join(
-                line for line in cell.source.split("\n") if not line.strip().startswith(MARKERS)
-            )
-    return out
-
-
-def submission(name: str, answers: dict[str, str]) -> nbformat.NotebookNode:
-    nb = nbformat.read(ROOT / "exercises" / f"{name}.ipynb", as_version=4)
-    for cell in nb.cells:
-        cid = cell.metadata.get("rlcourse", {}).get("id")
-        if cid in answers:
-            cell.source = answers[cid]
-    return nb
+def submission(answers: dict[str, str]) -> nbformat.NotebookNode:
+    return answered(ROOT / "exercises" / "hw3_rl.ipynb", answers)
 
 
 @pytest.fixture(scope="module")
 def graded(tmp_path_factory: pytest.TempPathFactory) -> dict:
     root = tmp_path_factory.mktemp("hw3")
-    sol = solutions("hw3_rl")
+    sol = solutions(SOURCE / "hw3_rl.ipynb")
     subs = {
         "source": nbformat.read(SOURCE / "hw3_rl.ipynb", as_version=4),
         "blank": nbformat.read(ROOT / "exercises" / "hw3_rl.ipynb", as_version=4),
-        "partial": submission("hw3_rl", {k: v for k, v in sol.items() if k in PARTIAL}),
+        "partial": submission({k: v for k, v in sol.items() if k in PARTIAL}),
         # ridge with lam added to every entry of X^T X (no other answer uses ridge), and SARSA's target in the
         # Q-learning loop
         "mistake": submission(
-            "hw3_rl",
             {
                 **sol,
                 "hw3.ridge": sol["hw3.ridge"].replace("lam * np.eye(X.shape[1])", "lam"),
@@ -770,14 +752,6 @@ def graded(tmp_path_factory: pytest.TempPathFactory) -> dict:
         nbformat.write(nb, paths[-1])
     reports = grade(paths, SOURCE, root / "out", jobs=2, options=OPTIONS, progress=False, log=lambda line: None)
     return {r["submission"].split("_")[0]: r for r in reports}
-
-
-def points(report: dict) -> dict[str, float]:
-    return {q["id"]: q["points"] for q in report["questions"] if q["kind"] == "auto"}
-
-
-def question(report: dict, qid: str) -> dict:
-    return next(q for q in report["questions"] if q["id"] == qid)
 
 
 @pytest.mark.slow

@@ -29,6 +29,7 @@ import grading_attacks as attacks
 import nbformat
 import pytest
 from grading_command import CLI, grade_argv
+from grading_notebooks import points as auto_points
 
 from rlcourse.grading import _sandbox
 
@@ -191,10 +192,6 @@ def run_of(graded: dict, mode: str) -> dict:
     run = graded[mode]
     assert run["status"] == 0, run["stderr"][-2000:]
     return run
-
-
-def auto_points(report: dict) -> dict[str, float]:
-    return {q["id"]: q["points"] for q in report["questions"] if q["kind"] == "auto"}
 
 
 def flags(report: dict) -> str:

@@ -10,6 +10,7 @@ import nbformat
 import numpy as np
 import pytest
 from grading_cases import assert_all_pass, assert_hint, public, results
+from grading_notebooks import answered, points, solutions
 
 from rlcourse.envs.walker import (
     ACTIONS,
@@ -29,7 +30,6 @@ from rlcourse.walker_study import CODE, WalkerConfig, greedy_walk, learn_walker_
 
 ROOT = Path(__file__).resolve().parents[1]
 SOURCE = ROOT / "exercises" / "source"
-MARKERS = ("### BEGIN SOLUTION", "### END SOLUTION", "### HINT:", "### STUB:")
 EPS = 1e-9
 
 # ----------------------------------------------------------------------
@@ -450,30 +450,14 @@ PARTIAL = (
 )
 
 
-def solutions() -> dict[str, str]:
-    out = {}
-    for cell in nbformat.read(SOURCE / "walker_project.ipynb", as_version=4).cells:
-        meta = cell.metadata.get("rlcourse", {})
-        if meta.get("kind") in ("solution", "written"):
-            out[meta["id"]] = "\n".join(
-                line for line in cell.source.split("\n") if not line.strip().startswith(MARKERS)
-            )
-    return out
-
-
 def submission(answers: dict[str, str]) -> nbformat.NotebookNode:
-    nb = nbformat.read(ROOT / "exercises" / "walker_project.ipynb", as_version=4)
-    for cell in nb.cells:
-        cid = cell.metadata.get("rlcourse", {}).get("id")
-        if cid in answers:
-            cell.source = answers[cid]
-    return nb
+    return answered(ROOT / "exercises" / "walker_project.ipynb", answers)
 
 
 @pytest.fixture(scope="module")
 def graded(tmp_path_factory: pytest.TempPathFactory) -> dict:
     root = tmp_path_factory.mktemp("walker")
-    sol = solutions()
+    sol = solutions(SOURCE / "walker_project.ipynb")
     no_fix = sol["walker_project.episode_rewards"].replace("        if foot_x > record:", "        if True:")
     assert no_fix != sol["walker_project.episode_rewards"]
     subs = {
@@ -488,10 +472,6 @@ def graded(tmp_path_factory: pytest.TempPathFactory) -> dict:
         nbformat.write(nb, paths[-1])
     reports = grade(paths, SOURCE, root / "out", jobs=2, options=OPTIONS, progress=False, log=lambda line: None)
     return {r["submission"].split("_")[0]: r for r in reports}
-
-
-def points(report: dict) -> dict[str, float]:
-    return {q["id"]: q["points"] for q in report["questions"] if q["kind"] == "auto"}
 
 
 @pytest.mark.slow
