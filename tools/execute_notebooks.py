@@ -27,28 +27,7 @@ from nbclient.exceptions import CellExecutionError
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from rlcourse.grading._kernel import install_nbclient_stall_fix, retry_kernel_start, stabilise_widget_ids  # noqa: E402
-
-
-def merge_streams(outputs: list) -> list:
-    """Join consecutive stream outputs of the same stream into one.
-
-    How a cell's printed text is cut into messages depends on timing, so the
-    same cell can store one stream output or several; merging makes the file
-    depend only on the text.
-    """
-    merged: list = []
-    for output in outputs:
-        last = merged[-1] if merged else None
-        if (
-            last is not None
-            and output.get("output_type") == "stream"
-            and last.get("output_type") == "stream"
-            and last.get("name") == output.get("name")
-        ):
-            last["text"] = last["text"] + output["text"]
-        else:
-            merged.append(output)
-    return merged
+from rlcourse.grading.assign import merge_streams  # noqa: E402
 
 
 def execute(path: Path, timeout: int) -> float:
