@@ -7,6 +7,7 @@ random numbers: the tests of the learners must accept them although they never r
 
 from __future__ import annotations
 
+import functools
 import math
 from pathlib import Path
 
@@ -14,6 +15,7 @@ import nbformat
 import numpy as np
 import pytest
 from grading_cases import assert_all_pass, assert_hint, public, results
+from grading_notebooks import answered, points, question, solutions
 
 from rlcourse.grading import _cases, _harness, hw3
 from rlcourse.grading.compare import close_in_enough_seeds, frequencies_match, means_agree_over_seeds
@@ -23,7 +25,6 @@ from rlcourse.grading.questions import Case, build_args, get_question, make
 
 ROOT = Path(__file__).resolve().parents[1]
 SOURCE = ROOT / "exercises" / "source"
-MARKERS = ("### BEGIN SOLUTION", "### END SOLUTION", "### HINT:", "### STUB:")
 
 # ----------------------------------------------------------------------
 # Answers written from scratch
@@ -143,30 +144,39 @@ def stopping_threshold(gamma, tol):
 # ----------------------------------------------------------------------
 
 
+#: The points of every question: what the source notebook declares and a full-marks submission gets.
+FULL = {
+    "hw3.td_update": 5,
+    "hw3.td_prediction": 9,
+    "hw3.epsilon_greedy": 7,
+    "hw3.q_update": 6,
+    "hw3.q_learning": 13,
+    "hw3.coverage_features": 5,
+    "hw3.least_squares": 8,
+    "hw3.ridge": 8,
+    "hw3.soft_threshold": 6,
+    "hw3.lasso_ista": 13,
+    "hw3.sweeps": 5,
+    "hw3.stopping": 3,
+    "hw3.contraction": 2,
+}
+
+
+@functools.cache
+def hw3_source():
+    """The parsed source notebook (read once)."""
+    return parse_source(nbformat.read(SOURCE / "hw3_rl.ipynb", as_version=4), "hw3_rl.ipynb")
+
+
 def all_cases(question_id):
     """The public and the hidden cases of a HW3 question."""
-    source = parse_source(nbformat.read(SOURCE / "hw3_rl.ipynb", as_version=4), "hw3_rl.ipynb")
-    return list(get_question(question_id).cases) + list(source.questions[question_id].hidden)
+    return list(get_question(question_id).cases) + list(hw3_source().questions[question_id].hidden)
 
 
 def test_the_source_notebook_declares_every_question_with_its_points() -> None:
-    source = parse_source(nbformat.read(SOURCE / "hw3_rl.ipynb", as_version=4), "hw3_rl.ipynb")
+    source = hw3_source()
     points = {qid: qc.points for qid, qc in source.questions.items()}
-    assert points == {
-        "hw3.td_update": 5,
-        "hw3.td_prediction": 9,
-        "hw3.epsilon_greedy": 7,
-        "hw3.q_update": 6,
-        "hw3.q_learning": 13,
-        "hw3.coverage_features": 5,
-        "hw3.least_squares": 8,
-        "hw3.ridge": 8,
-        "hw3.soft_threshold": 6,
-        "hw3.lasso_ista": 13,
-        "hw3.sweeps": 5,
-        "hw3.stopping": 3,
-        "hw3.contraction": 2,
-    }
+    assert points == FULL
     assert sum(points[q] for q in list(points)[:5]) == 40  # problem 1
     assert sum(points[q] for q in list(points)[5:10]) == 40  # problem 2
     assert [c.points for c in source.written] == [10.0]  # problem 3: 10 by hand + 10 automatic
@@ -189,10 +199,8 @@ def test_every_public_and_hidden_case_accepts_the_answers_written_here() -> None
         "hw3.stopping": stopping_threshold,
         "hw3.contraction": "c",
     }
-    source = parse_source(nbformat.read(SOURCE / "hw3_rl.ipynb", as_version=4), "hw3_rl.ipynb")
     for qid, answer in answers.items():
-        question = get_question(qid)
-        assert_all_pass(qid, answer, list(question.cases) + list(source.questions[qid].hidden))
+        assert_all_pass(qid, answer, all_cases(qid))
 
 
 # ----------------------------------------------------------------------
@@ -697,39 +705,21 @@ PARTIAL = (
 )
 
 
-def solutions(name: str) -> dict[str, str]:
-    """The instructor's answers, marker lines removed."""
-    out = {}
-    for cell in nbformat.read(SOURCE / f"{name}.ipynb", as_version=4).cells:
-        meta = cell.metadata.get("rlcourse", {})
-        if meta.get("kind") in ("solution", "written"):
-            out[meta["id"]] = "\n".join(
-                line for line in cell.source.split("\n") if not line.strip().startswith(MARKERS)
-            )
-    return out
-
-
-def submission(name: str, answers: dict[str, str]) -> nbformat.NotebookNode:
-    nb = nbformat.read(ROOT / "exercises" / f"{name}.ipynb", as_version=4)
-    for cell in nb.cells:
-        cid = cell.metadata.get("rlcourse", {}).get("id")
-        if cid in answers:
-            cell.source = answers[cid]
-    return nb
+def submission(answers: dict[str, str]) -> nbformat.NotebookNode:
+    return answered(ROOT / "exercises" / "hw3_rl.ipynb", answers)
 
 
 @pytest.fixture(scope="module")
 def graded(tmp_path_factory: pytest.TempPathFactory) -> dict:
     root = tmp_path_factory.mktemp("hw3")
-    sol = solutions("hw3_rl")
+    sol = solutions(SOURCE / "hw3_rl.ipynb")
     subs = {
         "source": nbformat.read(SOURCE / "hw3_rl.ipynb", as_version=4),
         "blank": nbformat.read(ROOT / "exercises" / "hw3_rl.ipynb", as_version=4),
-        "partial": submission("hw3_rl", {k: v for k, v in sol.items() if k in PARTIAL}),
+        "partial": submission({k: v for k, v in sol.items() if k in PARTIAL}),
         # ridge with lam added to every entry of X^T X (no other answer uses ridge), and SARSA's target in the
         # Q-learning loop
         "mistake": submission(
-            "hw3_rl",
             {
                 **sol,
                 "hw3.ridge": sol["hw3.ridge"].replace("lam * np.eye(X.shape[1])", "lam"),
@@ -762,31 +752,6 @@ def graded(tmp_path_factory: pytest.TempPathFactory) -> dict:
         nbformat.write(nb, paths[-1])
     reports = grade(paths, SOURCE, root / "out", jobs=2, options=OPTIONS, progress=False, log=lambda line: None)
     return {r["submission"].split("_")[0]: r for r in reports}
-
-
-def points(report: dict) -> dict[str, float]:
-    return {q["id"]: q["points"] for q in report["questions"] if q["kind"] == "auto"}
-
-
-def question(report: dict, qid: str) -> dict:
-    return next(q for q in report["questions"] if q["id"] == qid)
-
-
-FULL = {
-    "hw3.td_update": 5,
-    "hw3.td_prediction": 9,
-    "hw3.epsilon_greedy": 7,
-    "hw3.q_update": 6,
-    "hw3.q_learning": 13,
-    "hw3.coverage_features": 5,
-    "hw3.least_squares": 8,
-    "hw3.ridge": 8,
-    "hw3.soft_threshold": 6,
-    "hw3.lasso_ista": 13,
-    "hw3.sweeps": 5,
-    "hw3.stopping": 3,
-    "hw3.contraction": 2,
-}
 
 
 @pytest.mark.slow

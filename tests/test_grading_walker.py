@@ -10,6 +10,7 @@ import nbformat
 import numpy as np
 import pytest
 from grading_cases import assert_all_pass, assert_hint, public, results
+from grading_notebooks import answered, points, solutions
 
 from rlcourse.envs.walker import (
     ACTIONS,
@@ -29,7 +30,6 @@ from rlcourse.walker_study import CODE, WalkerConfig, greedy_walk, learn_walker_
 
 ROOT = Path(__file__).resolve().parents[1]
 SOURCE = ROOT / "exercises" / "source"
-MARKERS = ("### BEGIN SOLUTION", "### END SOLUTION", "### HINT:", "### STUB:")
 EPS = 1e-9
 
 # ----------------------------------------------------------------------
@@ -121,20 +121,24 @@ ANSWERS = {
 }
 
 
+#: The points of every question: what the source notebook declares and a full-marks submission gets.
+FULL = {
+    "walker_project.forward_kinematics": 5,
+    "walker_project.base_change": 4,
+    "walker_project.reward_eq12": 8,
+    "walker_project.reward_eq13": 7,
+    "walker_project.episode_rewards": 10,
+    "walker_project.train_walkers": 8,
+}
+
+
 @pytest.fixture(scope="module")
 def source():
     return parse_source(nbformat.read(SOURCE / "walker_project.ipynb", as_version=4), "walker_project.ipynb")
 
 
 def test_the_source_notebook_declares_every_question_with_its_points(source) -> None:
-    assert {q: qc.points for q, qc in source.questions.items()} == {
-        "walker_project.forward_kinematics": 5,
-        "walker_project.base_change": 4,
-        "walker_project.reward_eq12": 8,
-        "walker_project.reward_eq13": 7,
-        "walker_project.episode_rewards": 10,
-        "walker_project.train_walkers": 8,
-    }
+    assert {q: qc.points for q, qc in source.questions.items()} == FULL
     assert [(c.id, c.points, len(c.rubric)) for c in source.written] == [("walker_project.reflection", 8.0, 4)]
     assert all(len(qc.hidden) >= 2 for qc in source.questions.values())
 
@@ -444,40 +448,16 @@ PARTIAL = (
     "walker_project.reward_eq12",
     "walker_project.reward_eq13",
 )
-FULL = {
-    "walker_project.forward_kinematics": 5,
-    "walker_project.base_change": 4,
-    "walker_project.reward_eq12": 8,
-    "walker_project.reward_eq13": 7,
-    "walker_project.episode_rewards": 10,
-    "walker_project.train_walkers": 8,
-}
-
-
-def solutions() -> dict[str, str]:
-    out = {}
-    for cell in nbformat.read(SOURCE / "walker_project.ipynb", as_version=4).cells:
-        meta = cell.metadata.get("rlcourse", {})
-        if meta.get("kind") in ("solution", "written"):
-            out[meta["id"]] = "\n".join(
-                line for line in cell.source.split("\n") if not line.strip().startswith(MARKERS)
-            )
-    return out
 
 
 def submission(answers: dict[str, str]) -> nbformat.NotebookNode:
-    nb = nbformat.read(ROOT / "exercises" / "walker_project.ipynb", as_version=4)
-    for cell in nb.cells:
-        cid = cell.metadata.get("rlcourse", {}).get("id")
-        if cid in answers:
-            cell.source = answers[cid]
-    return nb
+    return answered(ROOT / "exercises" / "walker_project.ipynb", answers)
 
 
 @pytest.fixture(scope="module")
 def graded(tmp_path_factory: pytest.TempPathFactory) -> dict:
     root = tmp_path_factory.mktemp("walker")
-    sol = solutions()
+    sol = solutions(SOURCE / "walker_project.ipynb")
     no_fix = sol["walker_project.episode_rewards"].replace("        if foot_x > record:", "        if True:")
     assert no_fix != sol["walker_project.episode_rewards"]
     subs = {
@@ -492,10 +472,6 @@ def graded(tmp_path_factory: pytest.TempPathFactory) -> dict:
         nbformat.write(nb, paths[-1])
     reports = grade(paths, SOURCE, root / "out", jobs=2, options=OPTIONS, progress=False, log=lambda line: None)
     return {r["submission"].split("_")[0]: r for r in reports}
-
-
-def points(report: dict) -> dict[str, float]:
-    return {q["id"]: q["points"] for q in report["questions"] if q["kind"] == "auto"}
 
 
 @pytest.mark.slow
