@@ -17,9 +17,14 @@ LAB_STAMP := $(VENV)/.rlcourse-lab
 # Packages are installed by uv (from PyPI, into .venv, pinned by tools/constraints.txt):
 # measured here, 22 s for everything `make test` needs against 80 s with pip, on a
 # budget of 6 minutes for the whole of `make test`. uv itself comes from PyPI by pip.
-# It does not byte-compile: Python writes the .pyc files of what is imported on first use.
+# It byte-compiles what it installs (--compile-bytecode), and make lets Python write the .pyc files of the
+# checkout's own modules (rlcourse, tests) on first import even where the environment says not to
+# (PYTHONDONTWRITEBYTECODE, set on the course's CI machines): there, every one of the hundreds of Python
+# processes of `make test` compiled numpy, IPython, jupyter_client and the package from source again
+# (measured: a kernel start 1.7 s of CPU against 0.6 s; collecting the unit tests 22 s against 4 s).
 UV       := $(BIN)/uv
-PIP      := $(UV) pip install --quiet --python $(BIN)/python -c tools/constraints.txt
+PIP      := $(UV) pip install --quiet --compile-bytecode --python $(BIN)/python -c tools/constraints.txt
+unexport PYTHONDONTWRITEBYTECODE
 BUILD    := _build
 CI_BUILD := $(BUILD)/ci
 JOBS     ?= 2
