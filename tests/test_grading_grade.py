@@ -507,6 +507,21 @@ def test_the_command_line(graded, tmp_path: Path, capsys) -> None:
     assert main(grade_argv([graded["paths"]["unreadable"]], SOURCE, tmp_path, "--no-progress")) == 1
 
 
+def empty_report() -> dict:
+    """The report of a graded submission with no questions (what write_submission needs)."""
+    return {
+        "submission": "x",
+        "errors": [],
+        "questions": [],
+        "flags": [],
+        "score": 0.0,
+        "status": "graded",
+        "assignment": "a",
+        "max_score": 0.0,
+        "written_points": 0.0,
+    }
+
+
 def test_the_stored_copy_caps_long_outputs_and_stays_a_valid_notebook(tmp_path: Path) -> None:
     from rlcourse.grading.grade import Item
     from rlcourse.grading.report import stored_copy, write_submission
@@ -518,17 +533,7 @@ def test_the_stored_copy_caps_long_outputs_and_stays_a_valid_notebook(tmp_path: 
     stored = stored_copy(nb, [Item("solution", ""), Item("harness", "", "c", "hw2.value_iteration")], 10_000)
     assert len(stored.cells[0].outputs) == 4 and "further output not stored" in stored.cells[0].outputs[-1].text
     assert "secret" not in stored.cells[1].source
-    report = {
-        "submission": "x",
-        "errors": [],
-        "questions": [],
-        "flags": [],
-        "score": 0.0,
-        "status": "graded",
-        "assignment": "a",
-        "max_score": 0.0,
-        "written_points": 0.0,
-    }
+    report = empty_report()
     write_submission(tmp_path, report, stored)
     nbformat.validate(nbformat.read(tmp_path / "graded.ipynb", as_version=4))
 
@@ -543,17 +548,7 @@ def test_a_submission_s_report_is_written_last(tmp_path: Path, monkeypatch: pyte
     monkeypatch.setattr(
         reporting, "_atomic_write", lambda path, data: (written.append(path.name), atomic(path, data))[1]
     )
-    report = {
-        "submission": "x",
-        "errors": [],
-        "questions": [],
-        "flags": [],
-        "score": 0.0,
-        "status": "graded",
-        "assignment": "a",
-        "max_score": 0.0,
-        "written_points": 0.0,
-    }
+    report = empty_report()
     digests = reporting.write_submission(tmp_path, report, nbformat.v4.new_notebook())
     assert written == ["graded.ipynb", "results.json", "report.json"]
     assert digests["report"] == hashlib.sha256((tmp_path / "report.json").read_bytes()).hexdigest()
