@@ -385,7 +385,8 @@ class Pendulum(gym.Env):
     def step(self, action: int):
         if self.state is None:
             raise RuntimeError("call reset() before step()")
-        if not self.action_space.contains(action):
+        # a plain int checked first: gymnasium's Discrete.contains builds np.iinfo at every call
+        if not (type(action) is int and 0 <= action < self.action_space.n) and not self.action_space.contains(action):
             raise ValueError(
                 f"action must be an integer in 0..{self.action_space.n - 1} "
                 f"(an index into controls {self.controls}); got {action!r}"
