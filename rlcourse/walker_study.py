@@ -63,7 +63,9 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+import importlib
 import numbers
+import os
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
@@ -482,7 +484,10 @@ def learn_walker_lanes(configs: Sequence[WalkerConfig], seeds: Sequence[int], *,
     lanes is a few dozen array operations on the tables of
     :func:`walker_tables` (``Q`` is one flat array of ``L * 5 * 9``
     values, the pose of each lane an index into the degree grid), so the
-    time per step grows slowly with the number of lanes.
+    time per step grows slowly with the number of lanes.  With numba (the
+    ``fast`` extra) each episode is one compiled call instead
+    (:mod:`rlcourse._numba_walker`, the same floats, 4 times faster on the
+    chapter's study); ``RLCOURSE_NUMBA=0`` keeps the numpy lockstep.
 
     Parameters
     ----------
@@ -536,9 +541,7 @@ def learn_walker_lanes(configs: Sequence[WalkerConfig], seeds: Sequence[int], *,
     step_reward, first_time, advance = stack("step_reward"), stack("first_time"), stack("advance")
     next_pose, next_state = stack("next_pose"), stack("next_state").astype(np.int64)
     attempt, hip_x, foot_x = tabs[0].attempt, tabs[0].hip_x, tabs[0].foot_x
-    any_first = bool(first_time.any())
     sarsa = np.array([c.update == "sarsa" for c in configs])
-    any_sarsa, any_q = bool(sarsa.any()), bool((~sarsa).any())
     alpha = np.array([c.alpha for c in configs])
     gamma = np.array([c.gamma for c in configs])
     decay = np.array([c.epsilon_decay for c in configs])
@@ -549,8 +552,7 @@ def learn_walker_lanes(configs: Sequence[WalkerConfig], seeds: Sequence[int], *,
     # Q as one flat array: entry (lane, s, a) at 45 * lane + 9 * s + a; row (lane, s) of q2 at 5 * lane + s.
     q = np.zeros(L * N_STATES * N_ACTIONS)
     q2 = q.reshape(L * N_STATES, N_ACTIONS)
-    lanes = np.arange(L)
-    row0 = N_STATES * lanes
+    row0 = N_STATES * np.arange(L)
     start = WalkerTables.index(*START_ANGLES)
     start_hip_x = START_BASE_X + hip_x[start]
     totals = np.zeros((L, episodes))
@@ -559,69 +561,114 @@ def learn_walker_lanes(configs: Sequence[WalkerConfig], seeds: Sequence[int], *,
     uniforms = np.empty((L, steps + 1))  # one row per lane, filled by that lane's generator
     random_actions = np.empty((L, steps + 1), dtype=np.int64)
 
+    tables = (attempt, step_reward, first_time, advance, next_pose, next_state, foot_x)
+    offsets = (pose_off, move_off, row0)
+    out = (np.empty(L), np.empty(L), np.empty(L, dtype=np.int64), np.empty(L, dtype=np.int64))
+    play = _compiled_episode() or _lanes_episode  # the same floats; compiled where numba is installed
     for episode in _episodes(episodes, progress, f"walker x{L}"):
         for i, rng in enumerate(rngs):  # the same draws, in the same order, as learn_walker
             rng.random(out=uniforms[i])
             random_actions[i] = rng.integers(n_random[i], size=steps + 1)
         explore = (uniforms <= epsilon[:, None]).T  # (steps + 1, L): which choices are random
-        random_choice = random_actions.T
-        explore_any = explore.any(axis=1).tolist()
-
-        def choose(k: int, row: np.ndarray) -> np.ndarray:
-            greedy = q2[row].argmax(axis=1)  # first index on ties, as MATLAB's max
-            return np.where(explore[k], random_choice[k], greedy) if explore_any[k] else greedy
-
-        pose = np.full(L, start)
-        base = np.full(L, START_BASE_X)
-        max_foot = base + foot_x[start]
-        changes = np.zeros(L, dtype=np.int64)
-        total = np.zeros(L)
-        row = row0.copy()  # state 0, standing
-        a = choose(0, row)
-        for k in range(steps):
-            # -- the environment step, all lanes at once ---------------
-            move = 9 * pose + a
-            tried = attempt[move]
-            at = pose_off + tried
-            r = step_reward[at]
-            if any_first:  # the shaping reward only when the foot reaches new ground
-                foot_world = base + foot_x[tried]
-                counted = first_time[at]
-                new_ground = foot_world > max_foot
-                r = np.where(counted > new_ground, 0.0, r)  # counted, but not new ground
-                max_foot = np.where(counted & new_ground, foot_world, max_foot)
-            move += move_off
-            s_next = next_state[move]
-            pose = next_pose[move]
-            base = base + advance[at]
-            changes += s_next == _NEWBASE
-            total += r
-            # -- the learner ------------------------------------------
-            row_next = row0 + s_next
-            values = q2[row_next]  # Q(s', .) of every lane, before the update
-            if any_sarsa:
-                a_sarsa = values.argmax(axis=1)  # chosen before the update, as the code does
-                if explore_any[k + 1]:
-                    a_sarsa = np.where(explore[k + 1], random_choice[k + 1], a_sarsa)
-                target = values[lanes, a_sarsa]
-                if any_q:
-                    target = np.where(sarsa, target, values.max(axis=1))
-            else:
-                target = values.max(axis=1)
-            e = N_ACTIONS * row + a
-            q[e] += alpha * (r + gamma * target - q[e])
-            if not any_q:
-                a = a_sarsa
-            elif not any_sarsa:
-                a = choose(k + 1, row_next)
-            else:
-                a = np.where(sarsa, a_sarsa, choose(k + 1, row_next))
-            row = row_next
+        play(q2, explore, random_actions.T, tables, offsets, sarsa, alpha, gamma, start, START_BASE_X, _NEWBASE, out)
+        total, base, pose, changes = out
         totals[:, episode] = total
         distances[:, episode] = (base + hip_x[pose]) - start_hip_x
         base_changes[:, episode] = changes
         epsilon = epsilon * decay
     return WalkerLanes(q.reshape(L, N_STATES, N_ACTIONS), totals, distances, base_changes, configs, seeds)
+
+
+@functools.cache
+def _compiled_episode() -> Any:
+    """:func:`rlcourse._numba_walker.episode`, or None without numba (the ``fast`` extra) or with ``RLCOURSE_NUMBA=0``."""
+    if os.environ.get("RLCOURSE_NUMBA", "1") == "0":
+        return None
+    try:
+        return importlib.import_module("rlcourse._numba_walker").episode
+    except ImportError:
+        return None
+
+
+def _lanes_episode(
+    q2: np.ndarray,
+    explore: np.ndarray,
+    random_choice: np.ndarray,
+    tables: tuple,
+    offsets: tuple,
+    sarsa: np.ndarray,
+    alpha: np.ndarray,
+    gamma: np.ndarray,
+    start: int,
+    start_base: float,
+    newbase: int,
+    out: tuple,
+) -> None:
+    """One episode of every lane of :func:`learn_walker_lanes`, all lanes at once (numpy); ``q2`` is updated.
+
+    ``explore`` and ``random_choice`` (shape ``(steps + 1, L)``) say which choices are random and
+    what they are; ``out`` receives each lane's total reward, base, pose and base changes.
+    """
+    attempt, step_reward, first_time, advance, next_pose, next_state, foot_x = tables
+    pose_off, move_off, row0 = offsets
+    steps, L = explore.shape[0] - 1, row0.size
+    lanes = np.arange(L)
+    any_first = bool(first_time.any())
+    any_sarsa, any_q = bool(sarsa.any()), bool((~sarsa).any())
+    explore_any = explore.any(axis=1).tolist()
+
+    def choose(k: int, row: np.ndarray) -> np.ndarray:
+        greedy = q2[row].argmax(axis=1)  # first index on ties, as MATLAB's max
+        return np.where(explore[k], random_choice[k], greedy) if explore_any[k] else greedy
+
+    pose = np.full(L, start)
+    base = np.full(L, start_base)
+    max_foot = base + foot_x[start]
+    changes = np.zeros(L, dtype=np.int64)
+    total = np.zeros(L)
+    row = row0.copy()  # state 0, standing
+    a = choose(0, row)
+    for k in range(steps):
+        # -- the environment step, all lanes at once ---------------
+        move = 9 * pose + a
+        tried = attempt[move]
+        at = pose_off + tried
+        r = step_reward[at]
+        if any_first:  # the shaping reward only when the foot reaches new ground
+            foot_world = base + foot_x[tried]
+            counted = first_time[at]
+            new_ground = foot_world > max_foot
+            r = np.where(counted > new_ground, 0.0, r)  # counted, but not new ground
+            max_foot = np.where(counted & new_ground, foot_world, max_foot)
+        move += move_off
+        s_next = next_state[move]
+        pose = next_pose[move]
+        base = base + advance[at]
+        changes += s_next == newbase
+        total += r
+        # -- the learner ------------------------------------------
+        row_next = row0 + s_next
+        values = q2[row_next]  # Q(s', .) of every lane, before the update
+        if any_sarsa:
+            a_sarsa = values.argmax(axis=1)  # chosen before the update, as the code does
+            if explore_any[k + 1]:
+                a_sarsa = np.where(explore[k + 1], random_choice[k + 1], a_sarsa)
+            target = values[lanes, a_sarsa]
+            if any_q:
+                target = np.where(sarsa, target, values.max(axis=1))
+        else:
+            target = values.max(axis=1)
+        e = N_ACTIONS * row + a
+        q2.reshape(-1)[e] += alpha * (r + gamma * target - q2.reshape(-1)[e])
+        if not any_q:
+            a = a_sarsa
+        elif not any_sarsa:
+            a = choose(k + 1, row_next)
+        else:
+            a = np.where(sarsa, a_sarsa, choose(k + 1, row_next))
+        row = row_next
+    for buffer, value in zip(out, (total, base, pose, changes)):
+        buffer[:] = value
 
 
 # ----------------------------------------------------------------------

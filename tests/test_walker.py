@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import importlib.util
 
 import gymnasium as gym
 import numpy as np
@@ -357,7 +358,17 @@ def test_animation_html_is_deterministic_and_plays_without_a_kernel():
 # ----------------------------------------------------------------------
 
 
-def test_the_lanes_learner_agrees_with_the_single_env_learner_bit_for_bit():
+HAS_NUMBA = importlib.util.find_spec("numba") is not None
+
+
+@pytest.mark.parametrize(
+    "compiled", [pytest.param(True, marks=pytest.mark.skipif(not HAS_NUMBA, reason="numba (the fast extra)")), False]
+)
+def test_the_lanes_learner_agrees_with_the_single_env_learner_bit_for_bit(monkeypatch, compiled):
+    """Both episodes of the lanes, numpy's lockstep and the compiled one, play learn_walker's floats."""
+    if not compiled:
+        monkeypatch.setattr(ws, "_compiled_episode", lambda: None)
+    assert (ws._compiled_episode() is not None) == compiled
     configs = [
         WalkerConfig.code(episodes=6),
         WalkerConfig.text(episodes=6),
