@@ -35,7 +35,7 @@ POINTS = {
     "hw2.policy_evaluation": 4,
     "hw2.policy_iteration": 5,
 }
-OPTIONS = GradeOptions(timeout_cell=5, timeout_total=240, memory_limit_mb=1536, output_limit=20_000, interrupt_grace=2)
+OPTIONS = GradeOptions(timeout_cell=5, timeout_total=240, memory_limit_mb=1536, output_limit=20_000, interrupt_grace=3)
 
 pytestmark = pytest.mark.slow  # the module's fixture grades 20 submissions: about 60 s
 
