@@ -3,9 +3,10 @@
 A class of 20 mixed submissions of a tiny homework (``grading_tiny.py``; about a second each on an idle
 machine, 4 s on a loaded one), 19 of assignment ``tiny`` and 1 of ``tiny_b`` (the same questions under
 another name, so that changing one source notebook re-grades only its submission), is graded once with
-``--jobs 2`` (the reference, shared by the tests) and once with ``--dask local:2``.  The other tests share one
-LocalCluster of two worker processes (module fixture) and grade on it by its address, as on a cluster
-started by hand: a client killed in the middle of a run (6 submissions, to save time), then ``--resume``
+``--jobs 2`` (the reference, shared by the tests) and once with ``--dask local:2``.  The other tests each get
+a LocalCluster of two worker processes of their own (a worker killed in one test once left the next with one:
+the nanny that restarted it was closed under load) and grade on it by its address, as on a cluster started
+by hand: a client killed in the middle of a run (6 submissions, to save time), then ``--resume``
 with a worker killed while it grades; a worker that dies more often than the scheduler allows; workers with
 another rlcourse (a patched ``rlcourse.__version__`` in one worker process) or none
 (``sys.modules["rlcourse"] = None`` there, so that ``import rlcourse`` fails as where it is not installed).
@@ -113,9 +114,9 @@ def school(tmp_path_factory: pytest.TempPathFactory) -> dict:
     }
 
 
-@pytest.fixture(scope="module")
+@pytest.fixture
 def cluster():
-    """A LocalCluster of 2 worker processes (with nannies, as `dask worker` has), shared by the tests."""
+    """A LocalCluster of 2 worker processes (with nannies, as `dask worker` has), one per test."""
     import dask
     from distributed import Client, LocalCluster
 
@@ -124,6 +125,7 @@ def cluster():
             n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1", dashboard_address=None, silence_logs=50
         )
     client = Client(local)
+    client.wait_for_workers(2, timeout=60)
     try:
         yield client
     finally:
@@ -205,7 +207,6 @@ def test_a_submission_whose_workers_keep_dying_is_reported_failed_with_the_reaso
     assert report["errors"][0].startswith("the Dask workers grading it died 1 times (the last: tcp://127.0.0.1:")
     assert "inputs" not in report  # so --resume grades it again
     assert gradebook(tmp_path)[0]["status"] == "failed"
-    cluster.wait_for_workers(2, timeout=60)
 
 
 def test_a_killed_run_then_resume_grades_only_the_missing_ones_even_when_a_worker_dies(
@@ -271,7 +272,6 @@ def test_a_killed_run_then_resume_grades_only_the_missing_ones_even_when_a_worke
     assert_same_reports(reports, reference)
     assert gradebook(out) == [row for row in gradebook(school["out"]) if row["submission"] in names]
     assert main(["grade", "--verify", str(out)]) == 0
-    cluster.wait_for_workers(2, timeout=60)
 
 
 def test_resume_grades_again_a_changed_submission_a_changed_source_and_an_edited_report(school, tmp_path: Path) -> None:
@@ -359,7 +359,9 @@ def test_workers_with_another_rlcourse_or_none_are_refused(school, cluster, tmp_
         workers=[first],
     )
     cluster.run(
-        exec, "import sys; sys._rlcourse = sys.modules['rlcourse']; sys.modules['rlcourse'] = None", workers=[second]
+        exec,
+        "import sys, rlcourse; sys._rlcourse = sys.modules['rlcourse']; sys.modules['rlcourse'] = None",
+        workers=[second],
     )
     out = tmp_path / "out"
     try:
