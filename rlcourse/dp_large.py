@@ -54,14 +54,12 @@ through SuperLU and BLAS, which round differently on different CPUs.
 
 from __future__ import annotations
 
-import functools
-import importlib
-import os
 import warnings
 from typing import Any
 
 import numpy as np
 
+from rlcourse._fast import compiled
 from rlcourse._results import ConvergenceWarning, progress_bar
 
 __all__ = [
@@ -116,20 +114,13 @@ def handles(mdp: Any) -> bool:
     return mdp.is_sparse
 
 
-@functools.cache
 def compiled_kernels() -> Any:
     """The module of compiled kernels (:mod:`rlcourse._numba_sweeps`), or None.
 
     None without numba (install the ``fast`` extra) or with ``RLCOURSE_NUMBA=0``; then every
-    sweep and product here is scipy's.  numba is imported on the first call only
-    (``compiled_kernels.cache_clear()`` looks again).
+    sweep and product here is scipy's.  Looked up once, by :func:`rlcourse._fast.compiled`.
     """
-    if os.environ.get("RLCOURSE_NUMBA", "1") == "0":
-        return None
-    try:
-        return importlib.import_module("rlcourse._numba_sweeps")
-    except ImportError:  # numba is optional: pip install "rlcourse[fast]"
-        return None
+    return compiled("_numba_sweeps")
 
 
 def unsigned(index: np.ndarray) -> np.ndarray:

@@ -63,9 +63,7 @@ from __future__ import annotations
 
 import dataclasses
 import functools
-import importlib
 import numbers
-import os
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
@@ -73,6 +71,7 @@ from typing import Any
 import numpy as np
 
 from rlcourse._checks import check_choice, check_count, check_real
+from rlcourse._fast import compiled
 from rlcourse._results import progress_bar
 from rlcourse.envs.walker import (
     ACTIONS,
@@ -579,15 +578,10 @@ def learn_walker_lanes(configs: Sequence[WalkerConfig], seeds: Sequence[int], *,
     return WalkerLanes(q.reshape(L, N_STATES, N_ACTIONS), totals, distances, base_changes, configs, seeds)
 
 
-@functools.cache
 def _compiled_episode() -> Any:
     """:func:`rlcourse._numba_walker.episode`, or None without numba (the ``fast`` extra) or with ``RLCOURSE_NUMBA=0``."""
-    if os.environ.get("RLCOURSE_NUMBA", "1") == "0":
-        return None
-    try:
-        return importlib.import_module("rlcourse._numba_walker").episode
-    except ImportError:
-        return None
+    kernels = compiled("_numba_walker")
+    return None if kernels is None else kernels.episode
 
 
 def _lanes_episode(

@@ -5,6 +5,7 @@ benchmarks/solvers.py, not here.)"""
 
 import dataclasses
 import importlib.util
+import os
 import re
 import sys
 import warnings
@@ -15,6 +16,7 @@ import pytest
 import scipy.sparse
 
 from rlcourse import dp_large
+from rlcourse._fast import compiled
 from rlcourse._grid import grid_model
 from rlcourse.dp import (
     ConvergenceWarning,
@@ -202,7 +204,8 @@ def test_to_dense_refuses_a_huge_array():
 #: "blocked" (scipy products block by block; what rlcourse has without numba).
 KINDS = ("plain", "compiled", "blocked")
 
-HAS_NUMBA = importlib.util.find_spec("numba") is not None
+# numba installed, and not switched off for this run (RLCOURSE_NUMBA=0: the numpy paths only)
+HAS_NUMBA = importlib.util.find_spec("numba") is not None and os.environ.get("RLCOURSE_NUMBA", "1") != "0"
 needs_numba = pytest.mark.skipif(not HAS_NUMBA, reason="needs numba, the fast extra: pip install 'rlcourse[fast]'")
 
 
@@ -232,18 +235,39 @@ def test_the_compiled_sweep_is_the_one_sparse_mdps_get_with_numba():
 
 
 def test_numba_can_be_switched_off_or_missing(monkeypatch):
-    dp_large.compiled_kernels.cache_clear()
+    compiled.cache_clear()
     monkeypatch.setenv("RLCOURSE_NUMBA", "0")
     assert dp_large.compiled_kernels() is None
-    dp_large.compiled_kernels.cache_clear()
+    compiled.cache_clear()
     monkeypatch.delenv("RLCOURSE_NUMBA")
     monkeypatch.setitem(sys.modules, "rlcourse._numba_sweeps", None)  # import fails: as without numba
     assert dp_large.compiled_kernels() is None
     assert kind_of(dp_large._Sweeps(grid_world(5, 5))) == "blocked"
-    dp_large.compiled_kernels.cache_clear()
+    compiled.cache_clear()
     monkeypatch.delitem(sys.modules, "rlcourse._numba_sweeps")
-    assert (dp_large.compiled_kernels() is not None) == HAS_NUMBA
-    dp_large.compiled_kernels.cache_clear()
+    assert (dp_large.compiled_kernels() is not None) == (importlib.util.find_spec("numba") is not None)
+    compiled.cache_clear()
+
+
+def test_a_broken_kernel_module_is_an_error_not_a_missing_numba(monkeypatch, tmp_path):
+    """Only a missing numba (or kernel module) means "no compiled kernels"; any other failed import is raised."""
+    monkeypatch.delenv("RLCOURSE_NUMBA", raising=False)
+    (tmp_path / "rlcourse_broken_kernels.py").write_text("import rlcourse_no_such_module_at_all\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    compiled.cache_clear()
+    monkeypatch.setitem(sys.modules, "rlcourse._broken", None)  # a missing kernel module: None
+    assert compiled("_broken") is None
+    monkeypatch.delitem(sys.modules, "rlcourse._broken")
+    compiled.cache_clear()
+    real = importlib.import_module
+
+    def importing(name, *args):
+        return real("rlcourse_broken_kernels") if name == "rlcourse._broken" else real(name, *args)
+
+    monkeypatch.setattr(importlib, "import_module", importing)
+    with pytest.raises(ModuleNotFoundError, match="rlcourse_no_such_module_at_all"):
+        compiled("_broken")
+    compiled.cache_clear()
 
 
 def test_every_sparse_mdp_is_handed_over_and_no_dense_one():

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 import importlib.util
+import os
 
 import gymnasium as gym
 import numpy as np
@@ -358,7 +359,8 @@ def test_animation_html_is_deterministic_and_plays_without_a_kernel():
 # ----------------------------------------------------------------------
 
 
-HAS_NUMBA = importlib.util.find_spec("numba") is not None
+# numba installed, and not switched off for this run (RLCOURSE_NUMBA=0: the numpy paths only)
+HAS_NUMBA = importlib.util.find_spec("numba") is not None and os.environ.get("RLCOURSE_NUMBA", "1") != "0"
 
 
 @pytest.mark.parametrize(
