@@ -79,12 +79,17 @@ def test_a_notebook_assign_did_not_write_is_not_overwritten(generated, tmp_path:
     assert "NOT overwritten" in capsys.readouterr().out
 
 
+def assign_command(tmp_path: Path, nb) -> int:
+    """``rlcourse assign`` on a source folder holding ``nb`` alone (as tiny.ipynb); its exit status."""
+    (tmp_path / "source").mkdir()
+    nbformat.write(nb, tmp_path / "source" / "tiny.ipynb")
+    return main(["assign", str(tmp_path / "source"), "--out", str(tmp_path / "out")])
+
+
 def test_bad_markers_fail_before_anything_is_written(tmp_path: Path, capsys) -> None:
     nb = tiny.source(notation=False)
     nb.cells[2].source = nb.cells[2].source.replace("    ### END SOLUTION", "")
-    (tmp_path / "source").mkdir()
-    nbformat.write(nb, tmp_path / "source" / "tiny.ipynb")
-    assert main(["assign", str(tmp_path / "source"), "--out", str(tmp_path / "out")]) == 2
+    assert assign_command(tmp_path, nb) == 2
     err = capsys.readouterr().err
     assert "tiny.ipynb, cell 2 (id 'hw2.bellman_backup'), line 2: ### BEGIN SOLUTION is never closed" in err
     assert not (tmp_path / "out").exists()
@@ -94,9 +99,7 @@ def test_a_wrong_instructor_solution_is_refused_naming_the_question_and_the_case
     nb = tiny.source(notation=False)
     # the terminal rows of P used: the public two-state case has no terminal state and passes, the 4x3 one fails
     nb.cells[2].source = nb.cells[2].source.replace("    P[mdp.terminal] = 0\n", "")
-    (tmp_path / "source").mkdir()
-    nbformat.write(nb, tmp_path / "source" / "tiny.ipynb")
-    assert main(["assign", str(tmp_path / "source"), "--out", str(tmp_path / "out")]) == 2
+    assert assign_command(tmp_path, nb) == 2
     err = capsys.readouterr().err
     assert "the instructor's solutions do not score full marks on their own cases, so nothing was written" in err
     assert (

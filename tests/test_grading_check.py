@@ -32,8 +32,11 @@ def bellman_backup(mdp, v):
     return mdp.R + mdp.gamma * p_cont(mdp) @ np.asarray(v, dtype=float)
 
 
-def value_iteration(mdp, tol=1e-8):
+def value_iteration(mdp, tol=1e-8, *, weak=False):
+    """A student's value iteration; ``weak=True`` stops on ``max |v_{k+1} - v_k| <= tol`` (the weak rule)."""
     threshold = np.inf if mdp.gamma == 0 else tol * (1 - mdp.gamma) / mdp.gamma if mdp.gamma < 1 else tol
+    if weak:
+        threshold = tol
     v = np.zeros(mdp.n_states)
     while True:
         q = bellman_backup(mdp, v)
@@ -240,13 +243,7 @@ def test_max_over_the_wrong_axis_is_recognised_where_it_runs() -> None:
 
 def test_the_weak_stopping_rule_is_caught_with_its_hint() -> None:
     def weak(mdp, tol=1e-8):
-        v = np.zeros(mdp.n_states)
-        while True:
-            q = bellman_backup(mdp, v)
-            new = q.max(axis=1)
-            if np.max(np.abs(new - v)) <= tol:
-                return new, q.argmax(axis=1)
-            v = new
+        return value_iteration(mdp, tol, weak=True)
 
     res = {r.name: r for r in results("hw2.value_iteration", weak)}
     bad = res["random MDP (6 states, 2 actions), gamma 0.95, tol 1e-4"]

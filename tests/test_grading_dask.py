@@ -133,6 +133,14 @@ def cluster():
         local.close()
 
 
+def grade_on(cluster, school: dict, paths: list[Path], out: Path, **kwargs) -> list[dict]:
+    """``grade`` of ``paths`` (the school's source) on the running ``cluster``, quietly unless ``log`` is given."""
+    kwargs.setdefault("log", lambda line: None)
+    return grade(
+        paths, school["source"], out, dask=cluster.scheduler.address, options=OPTIONS, progress=False, **kwargs
+    )
+
+
 def test_the_reference_class_has_every_kind_of_result(school) -> None:
     for path, report in zip(school["paths"], school["reports"]):
         assignment = "tiny_b" if path.stem.endswith("_tiny_b") else "tiny"
@@ -190,15 +198,7 @@ def test_a_submission_whose_workers_keep_dying_is_reported_failed_with_the_reaso
     killer = threading.Thread(target=_kill_a_busy_worker, args=(cluster, killed))
     killer.start()
     try:
-        (report,) = grade(
-            school["paths"][:1],
-            school["source"],
-            tmp_path,
-            dask=cluster.scheduler.address,
-            options=OPTIONS,
-            progress=False,
-            log=lambda line: None,
-        )
+        (report,) = grade_on(cluster, school, school["paths"][:1], tmp_path)
     finally:
         killer.join()
         cluster.run_on_scheduler(lambda dask_scheduler, n=before: setattr(dask_scheduler, "allowed_failures", n))
@@ -247,16 +247,7 @@ def test_a_killed_run_then_resume_grades_only_the_missing_ones_even_when_a_worke
     lines: list[str] = []
     killer.start()
     try:
-        reports = grade(
-            paths,
-            school["source"],
-            out,
-            dask=cluster.scheduler.address,
-            resume=True,
-            options=OPTIONS,
-            progress=False,
-            log=lines.append,
-        )
+        reports = grade_on(cluster, school, paths, out, resume=True, log=lines.append)
     finally:
         killer.join()
     # a worker died while grading: its submission was graded again on another worker
@@ -366,14 +357,7 @@ def test_workers_with_another_rlcourse_or_none_are_refused(school, cluster, tmp_
     out = tmp_path / "out"
     try:
         with pytest.raises(ClusterError) as refused:
-            grade(
-                school["paths"][:2],
-                school["source"],
-                out,
-                dask=cluster.scheduler.address,
-                options=OPTIONS,
-                progress=False,
-            )
+            grade_on(cluster, school, school["paths"][:2], out)
     finally:
         cluster.run(exec, "import rlcourse; rlcourse.__version__ = rlcourse._real_version", workers=[first])
         cluster.run(exec, "import sys; sys.modules['rlcourse'] = sys._rlcourse", workers=[second])

@@ -365,12 +365,17 @@ def test_discretised_mdp_is_a_valid_tabular_mdp(sparse):
             assert np.all(np.count_nonzero(mdp.P, axis=2) == 1)
 
 
+def exact_steps(n_theta: int, n_omega: int):
+    """For each action ``a``: the cells' centres ``th, om`` and the exact next states ``th_next, om_next`` from them."""
+    th, om = cell_state(np.arange(n_theta * n_omega), n_theta, n_omega)
+    for a, u in enumerate(CONTROLS):
+        yield (a, th, om, *pendulum_step(th, om, u))
+
+
 def test_barycentric_transitions_reproduce_the_next_state_on_average():
     n_theta, n_omega = 16, 11
     P3 = dense_P(n_theta, n_omega, method="barycentric")
-    th, om = cell_state(np.arange(n_theta * n_omega), n_theta, n_omega)
-    for a, u in enumerate(CONTROLS):
-        th_next, om_next = pendulum_step(th, om, u)
+    for a, th, om, th_next, om_next in exact_steps(n_theta, n_omega):
         P = P3[:, a, :]
         np.testing.assert_allclose(P @ om, om_next, atol=1e-12)  # E[omega'] = omega'
         # E[theta'] = theta' measured on the circle, and only neighbouring cells are used
@@ -383,9 +388,7 @@ def test_barycentric_transitions_reproduce_the_next_state_on_average():
 def test_nearest_transitions_go_to_the_nearest_cell():
     n_theta, n_omega = 16, 11
     P3 = dense_P(n_theta, n_omega, method="nearest")
-    th, om = cell_state(np.arange(n_theta * n_omega), n_theta, n_omega)
-    for a, u in enumerate(CONTROLS):
-        th_next, om_next = pendulum_step(th, om, u)
+    for a, _, _, th_next, om_next in exact_steps(n_theta, n_omega):
         np.testing.assert_array_equal(P3[:, a, :].argmax(axis=1), nearest_cell(th_next, om_next, n_theta, n_omega))
 
 

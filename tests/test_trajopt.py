@@ -57,6 +57,17 @@ def final_lq(x):
     return 10.0 * (x[..., 0] * x[..., 0]) + x[..., 1] * x[..., 1]
 
 
+def lq_problem(f=f_lq):
+    """The LQ problem as the shooting methods take it: dynamics, stage and final cost, start, zero controls."""
+    return f, cost_lq, final_lq, X0, np.zeros(N)
+
+
+def mppi_lq(**changes):
+    """A short MPPI run on the LQ problem, with ``changes`` to its arguments (for the tests of bad input)."""
+    args = dict(horizon=5, n_samples=3, sigma=1.0, temperature=1.0, n_steps=1, rng=0) | changes
+    return mppi(f_lq, cost_lq, X0, **args)
+
+
 def riccati_optimum() -> float:
     return lqr(A, B, Q, R, QF, N).optimal_cost(X0)
 
@@ -217,9 +228,7 @@ def test_antithetic_estimate_is_exact_on_a_linear_cost():
 def test_shooting_descent_reaches_the_riccati_optimum_within_1_percent():
     J_star = riccati_optimum()
     # the lecture's estimator (no antithetic samples); a small sigma keeps its sigma^2 noise small
-    result = shooting_descent(
-        f_one, cost_lq, final_lq, X0, np.zeros(N), alpha=0.1, n_iters=100, n_samples=10, sigma=0.01, rng=0
-    )
+    result = shooting_descent(*lq_problem(f_one), alpha=0.1, n_iters=100, n_samples=10, sigma=0.01, rng=0)
     assert result.cost <= 1.01 * J_star  # measured over 20 seeds: 0.14 % above it (median), at most 0.44 %
     assert result.cost >= J_star * (1 - 1e-12)  # nothing beats the optimum
     assert result.cost_history.shape == (101,) and result.cost_history[0] == pytest.approx(30.0)
@@ -228,17 +237,7 @@ def test_shooting_descent_reaches_the_riccati_optimum_within_1_percent():
 def test_antithetic_descent_converges_to_the_optimum():
     J_star = riccati_optimum()
     result = shooting_descent(
-        f_one,
-        cost_lq,
-        final_lq,
-        X0,
-        np.zeros(N),
-        alpha=0.2,
-        n_iters=100,
-        n_samples=10,
-        sigma=0.1,
-        rng=0,
-        antithetic=True,
+        *lq_problem(f_one), alpha=0.2, n_iters=100, n_samples=10, sigma=0.1, rng=0, antithetic=True
     )
     assert result.cost <= 1.01 * J_star  # measured: 0.013 % above (median of 20 seeds; at most 0.28 %)
     # J(u) - J* = (u - u*)^T H (u - u*): the flat directions of H are where u is still off
@@ -249,19 +248,7 @@ def test_antithetic_descent_converges_to_the_optimum():
 
 def test_cem_reaches_the_riccati_optimum_within_1_percent():
     J_star = riccati_optimum()
-    result = cem(
-        f_lq,
-        cost_lq,
-        final_lq,
-        X0,
-        np.zeros(N),
-        n_samples=200,
-        n_elite=20,
-        sigma=2.0,
-        n_iters=40,
-        rng=0,
-        vectorised=True,
-    )
+    result = cem(*lq_problem(), n_samples=200, n_elite=20, sigma=2.0, n_iters=40, rng=0, vectorised=True)
     assert J_star * (1 - 1e-12) <= result.cost <= 1.01 * J_star
 
 
@@ -464,7 +451,7 @@ def test_non_callable_f_is_refused():
     with pytest.raises(TypeError, match="cost_of_u must be a function"):
         sampled_gradient([1.0], np.zeros(3), n_samples=2, sigma=0.1, rng=0)
     with pytest.raises(TypeError, match="plant must be a function"):
-        mppi(f_lq, cost_lq, X0, horizon=5, n_samples=3, sigma=1.0, temperature=1.0, n_steps=1, rng=0, plant=1)
+        mppi_lq(plant=1)
 
 
 def test_wrong_shapes_of_u_and_x0_are_refused():
@@ -481,9 +468,7 @@ def test_wrong_shapes_of_u_and_x0_are_refused():
     with pytest.raises(ValueError, match=r"u_bar must be a control sequence"):
         sampled_gradient(quadratic, 1.0, n_samples=2, sigma=0.1, rng=0)
     with pytest.raises(ValueError, match=r"u_init must have horizon = 5 rows"):
-        mppi(
-            f_lq, cost_lq, X0, horizon=5, n_samples=3, sigma=1.0, temperature=1.0, n_steps=1, rng=0, u_init=np.zeros(4)
-        )
+        mppi_lq(u_init=np.zeros(4))
     with pytest.raises(ValueError, match="x0 contains NaN"):
         rollout(f_lq, [np.nan, 0.0], np.zeros(3))
     with pytest.raises(TypeError, match="u must be a control sequence.*of numbers"):
@@ -506,7 +491,7 @@ def test_sigma_must_be_positive(sigma):
     with pytest.raises(ValueError, match=r"sigma must be a finite number > 0"):
         sampled_gradient(quadratic, U_QUAD, n_samples=2, sigma=sigma, rng=0)
     with pytest.raises(ValueError, match=r"sigma must be a finite number > 0"):
-        mppi(f_lq, cost_lq, X0, horizon=5, n_samples=3, sigma=sigma, temperature=1.0, n_steps=1, rng=0)
+        mppi_lq(sigma=sigma)
     with pytest.raises(ValueError, match=r"sigma must be a finite number > 0"):
         cem(f_lq, cost_lq, None, X0, np.zeros(3), n_samples=3, n_elite=1, sigma=sigma, n_iters=1, rng=0)
 
@@ -514,14 +499,14 @@ def test_sigma_must_be_positive(sigma):
 @pytest.mark.parametrize("temperature", [0.0, -0.5])
 def test_temperature_must_be_positive(temperature):
     with pytest.raises(ValueError, match=r"temperature must be a finite number > 0; got"):
-        mppi(f_lq, cost_lq, X0, horizon=5, n_samples=3, sigma=1.0, temperature=temperature, n_steps=1, rng=0)
+        mppi_lq(temperature=temperature)
 
 
 def test_sigma_and_temperature_must_be_numbers():
     with pytest.raises(TypeError, match="sigma must be a number; got '1'"):
         sampled_gradient(quadratic, U_QUAD, n_samples=2, sigma="1", rng=0)
     with pytest.raises(TypeError, match="temperature must be a number; got True"):
-        mppi(f_lq, cost_lq, X0, horizon=5, n_samples=3, sigma=1.0, temperature=True, n_steps=1, rng=0)
+        mppi_lq(temperature=True)
 
 
 @pytest.mark.parametrize("n_samples", [0, -3, 2.5, True])
@@ -529,28 +514,16 @@ def test_n_samples_must_be_at_least_1(n_samples):
     with pytest.raises(ValueError, match=r"n_samples must be an integer >= 1"):
         sampled_gradient(quadratic, U_QUAD, n_samples=n_samples, sigma=0.1, rng=0)
     with pytest.raises(ValueError, match=r"n_samples must be an integer >= 1"):
-        mppi(f_lq, cost_lq, X0, horizon=5, n_samples=n_samples, sigma=1.0, temperature=1.0, n_steps=1, rng=0)
+        mppi_lq(n_samples=n_samples)
 
 
 def test_other_counts_and_bounds_are_checked():
     with pytest.raises(ValueError, match=r"horizon must be an integer >= 1; got 0"):
-        mppi(f_lq, cost_lq, X0, horizon=0, n_samples=3, sigma=1.0, temperature=1.0, n_steps=1, rng=0)
+        mppi_lq(horizon=0)
     with pytest.raises(ValueError, match=r"n_elite must be at most n_samples = 3; got 4"):
         cem(f_lq, cost_lq, None, X0, np.zeros(3), n_samples=3, n_elite=4, sigma=1.0, n_iters=1, rng=0)
     with pytest.raises(ValueError, match=r"u_min must be below u_max"):
-        mppi(
-            f_lq,
-            cost_lq,
-            X0,
-            horizon=5,
-            n_samples=3,
-            sigma=1.0,
-            temperature=1.0,
-            n_steps=1,
-            rng=0,
-            u_min=1.0,
-            u_max=-1.0,
-        )
+        mppi_lq(u_min=1.0, u_max=-1.0)
     with pytest.raises(ValueError, match=r"alpha must be a finite number > 0"):
         shooting_descent(f_lq, cost_lq, None, X0, np.zeros(3), alpha=0.0, n_iters=1, n_samples=1, sigma=0.1, rng=0)
     with pytest.raises(TypeError, match="rng must be a numpy.random.Generator or a non-negative int seed"):

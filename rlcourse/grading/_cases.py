@@ -25,7 +25,18 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["COVERAGE_WEIGHTS", "FACTORIES", "Case", "Make", "args_from_json", "build_args", "check_jsonable", "make"]
+__all__ = [
+    "COVERAGE_WEIGHTS",
+    "FACTORIES",
+    "Case",
+    "Make",
+    "args_from_json",
+    "build_args",
+    "check_jsonable",
+    "make",
+    "make_parts",
+    "pick_part",
+]
 
 
 # ----------------------------------------------------------------------
@@ -69,6 +80,30 @@ def make(factory: str, **kwargs: Any) -> Make:
         raise ValueError(f"unknown factory {factory!r}; known: {', '.join(sorted(FACTORIES))}")
     check_jsonable(kwargs, f"make({factory!r}, ...)")
     return Make(factory, dict(kwargs))
+
+
+def pick_part(parts: Mapping[str, Any], part: str) -> Any:
+    """``parts[part]``: what a factory with a ``part=`` argument returns, or an error naming the parts it has.
+
+    >>> pick_part({"x": 1, "y": 2}, "z")
+    Traceback (most recent call last):
+    ...
+    ValueError: part must be one of ['x', 'y']; got 'z'
+    """
+    if part not in parts:
+        raise ValueError(f"part must be one of {sorted(parts)}; got {part!r}")
+    return parts[part]
+
+
+def make_parts(factory: str, parts: tuple[str, ...], **kwargs: Any) -> dict[str, Make]:
+    """``{part: make(factory, part=part, **kwargs)}`` for each of ``parts``: the inputs of a case that one factory builds.
+
+    Examples
+    --------
+    >>> make_parts("random_values", ("a", "b"), S=2)
+    {'a': make('random_values', part='a', S=2), 'b': make('random_values', part='b', S=2)}
+    """
+    return {part: make(factory, part=part, **kwargs) for part in parts}
 
 
 def two_state(**kwargs: Any):
@@ -155,9 +190,7 @@ def regression(part: str, kind: str, n: int, seed: int, noise: float = 0.1, degr
     else:
         raise ValueError(f"kind must be 'coverage' or 'polynomial'; got {kind!r}")
     parts = {"X": X, "y": y, "x": x, "x2": x2}
-    if part not in parts:
-        raise ValueError(f"part must be one of {sorted(parts)}; got {part!r}")
-    return parts[part]
+    return pick_part(parts, part)
 
 
 @functools.cache

@@ -23,9 +23,10 @@ from typing import Any
 import numpy as np
 
 from rlcourse import dp
+from rlcourse.grading._cases import pick_part
 from rlcourse.grading.chapters import number_question
 from rlcourse.grading.compare import Verdict, magnitude, values_close
-from rlcourse.grading.questions import FACTORIES, Case, Mistake, Question, make, register
+from rlcourse.grading.questions import FACTORIES, Case, Mistake, Question, make, make_parts, register
 from rlcourse.mdp import TabularMDP
 
 __all__ = ["QUESTIONS"]
@@ -175,9 +176,7 @@ def _cost_model(part: str, world: str, seed: int = 0) -> np.ndarray:
         "g": -np.array(mdp.R, dtype=float),
         "terminal": np.array(mdp.terminal, dtype=bool),
     }
-    if part not in parts:
-        raise ValueError(f"part must be one of {sorted(parts)}; got {part!r}")
-    return parts[part]
+    return pick_part(parts, part)
 
 
 FACTORIES["chapter_cost_model"] = _cost_model
@@ -231,8 +230,7 @@ COST_TO_GO = Question(
         Case(
             "4x3 world in costs (g = 0.04 a step), alpha 0.9, actions uniformly at random",
             {
-                "P": make("chapter_cost_model", part="P", world="4x3"),
-                "g": make("chapter_cost_model", part="g", world="4x3"),
+                **make_parts("chapter_cost_model", ("P", "g"), world="4x3"),
                 "alpha": 0.9,
                 "mu": [[0.25] * 4] * 11,
                 "terminal": make("chapter_cost_model", part="terminal", world="4x3"),
@@ -241,8 +239,7 @@ COST_TO_GO = Question(
         Case(
             "4x3 world in costs, alpha 1, actions uniformly at random",
             {
-                "P": make("chapter_cost_model", part="P", world="4x3"),
-                "g": make("chapter_cost_model", part="g", world="4x3"),
+                **make_parts("chapter_cost_model", ("P", "g"), world="4x3"),
                 "alpha": 1.0,
                 "mu": [[0.25] * 4] * 11,
                 "terminal": make("chapter_cost_model", part="terminal", world="4x3"),
@@ -251,8 +248,7 @@ COST_TO_GO = Question(
         Case(
             "random MDP (5 states, 3 actions, no terminal state), alpha 0.8, a random stochastic policy",
             {
-                "P": make("chapter_cost_model", part="P", world="random", seed=3),
-                "g": make("chapter_cost_model", part="g", world="random", seed=3),
+                **make_parts("chapter_cost_model", ("P", "g"), world="random", seed=3),
                 "alpha": 0.8,
                 "mu": make("chapter_stochastic_policy", S=5, A=3, seed=4),
                 "terminal": make("chapter_cost_model", part="terminal", world="random", seed=3),

@@ -18,15 +18,15 @@ Both function questions are small exact computations, compared within
 
 from __future__ import annotations
 
-from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
 
 from rlcourse import nn
 from rlcourse.dqn import Transitions, linear_epsilon, td_loss_and_gradients
+from rlcourse.grading._cases import pick_part
 from rlcourse.grading.chapters import number_question
-from rlcourse.grading.compare import Verdict, array_close, magnitude
+from rlcourse.grading.compare import close_to
 from rlcourse.grading.questions import FACTORIES, Case, Mistake, Question, make, register
 
 __all__ = ["QUESTIONS"]
@@ -46,19 +46,10 @@ def _batch(part: str, B: int, d: int, A: int, seed: int, p_terminal: float = 0.2
         "next_q_online": rng.normal(size=(B, A)),
         "next_q_target": rng.normal(size=(B, A)),
     }
-    if part not in parts:
-        raise ValueError(f"part must be one of {sorted(parts)}; got {part!r}")
-    return parts[part]
+    return pick_part(parts, part)
 
 
 FACTORIES["chapter10_batch"] = _batch
-
-
-def _close(name: str):
-    def compare(args: Mapping[str, Any], expected: dict, got: Any, options: Mapping[str, Any]) -> Verdict:
-        return array_close(expected[name], got, atol=1e-9 * magnitude(expected[name]), name=name)
-
-    return compare
 
 
 def _args(B: int, d: int, A: int, seed: int, *names: str) -> dict[str, Any]:
@@ -128,7 +119,7 @@ TD_STEP = Question(
     function="td_step",
     returns=("W",),
     expected=_expected_step,
-    compare=_close("W"),
+    compare=close_to("W"),
     cases=(
         Case(
             "one transition, 2 inputs, 2 actions, not terminated",
@@ -222,7 +213,7 @@ DOUBLE_TARGETS = Question(
     function="double_dqn_targets",
     returns=("y",),
     expected=lambda **a: _double(**a),
-    compare=_close("y"),
+    compare=close_to("y"),
     cases=(
         Case(
             "two transitions, 3 actions, one terminated",

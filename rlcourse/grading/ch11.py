@@ -23,9 +23,10 @@ from typing import Any
 
 import numpy as np
 
+from rlcourse.grading._cases import pick_part
 from rlcourse.grading.chapters import number_question
-from rlcourse.grading.compare import Verdict, action_values_close, array_close, magnitude
-from rlcourse.grading.questions import FACTORIES, Case, Mistake, Question, make, register
+from rlcourse.grading.compare import Verdict, action_values_close, close_to, magnitude
+from rlcourse.grading.questions import FACTORIES, Case, Mistake, Question, make, make_parts, register
 
 __all__ = ["QUESTIONS"]
 
@@ -38,9 +39,7 @@ def _random(part: str, seed: int, n: int = 20, S: int = 6, A: int = 3) -> np.nda
         "next_state": rng.integers(S, size=(S, A)),
         "reward": rng.normal(size=(S, A)),
     }
-    if part not in parts:
-        raise ValueError(f"part must be one of {sorted(parts)}; got {part!r}")
-    return parts[part]
+    return pick_part(parts, part)
 
 
 FACTORIES["chapter11_random"] = _random
@@ -62,20 +61,13 @@ def _shaping(potentials, gamma, *, form: str = "ng") -> dict[str, Any]:
     return {"F": F}
 
 
-def _close(name: str):
-    def compare(args: Mapping[str, Any], expected: dict, got: Any, options: Mapping[str, Any]) -> Verdict:
-        return array_close(expected[name], got, atol=1e-9 * magnitude(expected[name]), name=name)
-
-    return compare
-
-
 POTENTIAL_SHAPING = Question(
     id="ch11.potential_shaping",
     title="Potential-based shaping along a trajectory",
     function="potential_shaping",
     returns=("F",),
     expected=lambda potentials, gamma: _shaping(potentials, gamma),
-    compare=_close("F"),
+    compare=close_to("F"),
     cases=(
         Case("four states, gamma 0.9", {"potentials": [0.0, 1.0, 3.0, 2.0], "gamma": 0.9}),
         Case(
@@ -153,8 +145,7 @@ Q_RECURSION = Question(
         Case(
             "6 states, 3 actions, a random deterministic model, gamma 0.9, 10 sweeps",
             {
-                "next_state": make("chapter11_random", part="next_state", seed=2),
-                "reward": make("chapter11_random", part="reward", seed=2),
+                **make_parts("chapter11_random", ("next_state", "reward"), seed=2),
                 "gamma": 0.9,
                 "n_sweeps": 10,
             },
@@ -162,8 +153,7 @@ Q_RECURSION = Question(
         Case(
             "8 states, 4 actions, gamma 0.99, 50 sweeps",
             {
-                "next_state": make("chapter11_random", part="next_state", seed=3, S=8, A=4),
-                "reward": make("chapter11_random", part="reward", seed=3, S=8, A=4),
+                **make_parts("chapter11_random", ("next_state", "reward"), seed=3, S=8, A=4),
                 "gamma": 0.99,
                 "n_sweeps": 50,
             },

@@ -31,7 +31,7 @@ import numpy as np
 from rlcourse import trajopt
 from rlcourse.grading.chapters import number_question
 from rlcourse.grading.compare import Verdict, array_close, magnitude
-from rlcourse.grading.questions import FACTORIES, Case, Mistake, Question, make, register
+from rlcourse.grading.questions import FACTORIES, Case, Mistake, Question, make, make_parts, register
 
 __all__ = ["QUESTIONS", "lq_problem"]
 
@@ -328,8 +328,7 @@ MPPI_PLAN = Question(
         Case(
             "100 pendulum plans of 15 steps from hanging down, temperature 10",
             {
-                "samples": make("chapter_mppi_batch", part="samples", seed=0, n_samples=100, horizon=15),
-                "costs": make("chapter_mppi_batch", part="costs", seed=0, n_samples=100, horizon=15),
+                **make_parts("chapter_mppi_batch", ("samples", "costs"), seed=0, n_samples=100, horizon=15),
                 "temperature": 10.0,
             },
         ),

@@ -26,6 +26,7 @@ from typing import Any
 
 import numpy as np
 
+from rlcourse.grading._cases import pick_part
 from rlcourse.grading.chapters import choice_question
 from rlcourse.grading.compare import Verdict, array_close, magnitude
 from rlcourse.grading.questions import FACTORIES, Case, Mistake, Question, make, register
@@ -193,9 +194,7 @@ def _episode(part: str, seed: int, theta_seed: int, scale: float = 0.5) -> list:
     )
     assert terminated
     parts = {"states": states, "actions": actions, "rewards": rewards}
-    if part not in parts:
-        raise ValueError(f"part must be one of {sorted(parts)}; got {part!r}")
-    return parts[part]
+    return pick_part(parts, part)
 
 
 def _policy_values(theta_seed: int, gamma: float, scale: float = 0.5) -> np.ndarray:

@@ -27,7 +27,7 @@ from rlcourse import td
 from rlcourse.grading import ch2  # noqa: F401  (its episode factory)
 from rlcourse.grading.chapters import number_question
 from rlcourse.grading.compare import Verdict, array_close, magnitude, values_close
-from rlcourse.grading.questions import FACTORIES, Case, Mistake, Question, make, register
+from rlcourse.grading.questions import FACTORIES, Case, Mistake, Question, make, make_parts, register
 
 __all__ = ["QUESTIONS", "TSENG_TABLE"]
 
@@ -126,8 +126,7 @@ TD_ERRORS = Question(
             "an episode of random actions, random values, gamma 0.9",
             {
                 "v": make("random_values", S=11, seed=7),
-                "states": make("chapter_td_episode", part="states", seed=3),
-                "rewards": make("chapter_td_episode", part="rewards", seed=3),
+                **make_parts("chapter_td_episode", ("states", "rewards"), seed=3),
                 "gamma": 0.9,
                 "terminated": make("chapter_td_episode", part="terminated", seed=3),
             },
@@ -136,8 +135,7 @@ TD_ERRORS = Question(
             "an episode cut by a time limit of 6 steps, random values, gamma 0.9",
             {
                 "v": make("random_values", S=11, seed=8),
-                "states": make("chapter_td_episode", part="states", seed=4, time_limit=6),
-                "rewards": make("chapter_td_episode", part="rewards", seed=4, time_limit=6),
+                **make_parts("chapter_td_episode", ("states", "rewards"), seed=4, time_limit=6),
                 "gamma": 0.9,
                 "terminated": make("chapter_td_episode", part="terminated", seed=4, time_limit=6),
             },
@@ -184,15 +182,7 @@ TD_ERRORS = Question(
 
 
 def _replay(
-    episodes,
-    n_states,
-    alpha,
-    gamma,
-    n_passes,
-    *,
-    bootstrap_end: bool = False,
-    swap: bool = False,
-    own_state: bool = False,
+    episodes, n_states, alpha, gamma, n_passes, *, bootstrap_end=False, swap=False, own_state=False
 ) -> np.ndarray:
     a, g = (gamma, alpha) if swap else (alpha, gamma)
     v = np.zeros(int(n_states))

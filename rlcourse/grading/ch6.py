@@ -18,14 +18,14 @@ the chapter that the homework does not ask for.)
 
 from __future__ import annotations
 
-from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
 
+from rlcourse.grading._cases import pick_part
 from rlcourse.grading.chapters import choice_question
-from rlcourse.grading.compare import Verdict, array_close, magnitude
-from rlcourse.grading.questions import FACTORIES, Case, Mistake, Question, make, register
+from rlcourse.grading.compare import close_to
+from rlcourse.grading.questions import FACTORIES, Case, Mistake, Question, make, make_parts, register
 
 __all__ = ["QUESTIONS"]
 
@@ -36,9 +36,7 @@ def _data(part: str, n: int, d: int, seed: int) -> np.ndarray:
     X = rng.normal(size=(n, d))
     y = X @ rng.normal(size=d) + 0.1 * rng.normal(size=n)
     parts = {"X": X, "y": y, "w": rng.normal(size=d), "order": rng.permutation(n)}
-    if part not in parts:
-        raise ValueError(f"part must be one of {sorted(parts)}; got {part!r}")
-    return parts[part]
+    return pick_part(parts, part)
 
 
 def _points(part: str, n: int, seed: int) -> np.ndarray:
@@ -49,13 +47,6 @@ def _points(part: str, n: int, seed: int) -> np.ndarray:
 
 
 FACTORIES.update({"chapter6_data": _data, "chapter6_points": _points})
-
-
-def _close(name: str):
-    def compare(args: Mapping[str, Any], expected: dict, got: Any, options: Mapping[str, Any]) -> Verdict:
-        return array_close(expected[name], got, atol=1e-9 * magnitude(expected[name]), name=name)
-
-    return compare
 
 
 # ----------------------------------------------------------------------
@@ -104,7 +95,7 @@ LMS_EPOCH = Question(
     function="lms_epoch",
     returns=("w",),
     expected=lambda X, y, w, alpha, order: _w(_lms_epoch(X, y, w, alpha, order)),
-    compare=_close("w"),
+    compare=close_to("w"),
     cases=(
         Case(
             "three samples of y = 1 + 2x, w = 0, alpha = 0.5, order (2, 0, 1)",
@@ -119,9 +110,7 @@ LMS_EPOCH = Question(
         Case(
             "20 random samples, 3 features, a random start and order, alpha = 0.05",
             {
-                "X": make("chapter6_data", part="X", n=20, d=3, seed=1),
-                "y": make("chapter6_data", part="y", n=20, d=3, seed=1),
-                "w": make("chapter6_data", part="w", n=20, d=3, seed=1),
+                **make_parts("chapter6_data", ("X", "y", "w"), n=20, d=3, seed=1),
                 "alpha": 0.05,
                 "order": make("chapter6_data", part="order", n=20, d=3, seed=1),
             },
@@ -129,9 +118,7 @@ LMS_EPOCH = Question(
         Case(
             "50 random samples, 5 features, alpha = 0.02",
             {
-                "X": make("chapter6_data", part="X", n=50, d=5, seed=2),
-                "y": make("chapter6_data", part="y", n=50, d=5, seed=2),
-                "w": make("chapter6_data", part="w", n=50, d=5, seed=2),
+                **make_parts("chapter6_data", ("X", "y", "w"), n=50, d=5, seed=2),
                 "alpha": 0.02,
                 "order": make("chapter6_data", part="order", n=50, d=5, seed=2),
             },
@@ -206,22 +193,20 @@ FOURIER_2D = Question(
     function="fourier_features_2d",
     returns=("F",),
     expected=lambda x, y, order: _F(_fourier_2d(x, y, order)),
-    compare=_close("F"),
+    compare=close_to("F"),
     cases=(
         Case("three points, order 1 (4 features)", {"x": [0.0, 0.5, 1.0], "y": [0.0, 0.25, 1.0], "order": 1}),
         Case(
             "ten random points of the unit square, order 2 (9 features)",
             {
-                "x": make("chapter6_points", part="x", n=10, seed=3),
-                "y": make("chapter6_points", part="y", n=10, seed=3),
+                **make_parts("chapter6_points", ("x", "y"), n=10, seed=3),
                 "order": 2,
             },
         ),
         Case(
             "40 random points, order 3 (16 features)",
             {
-                "x": make("chapter6_points", part="x", n=40, seed=4),
-                "y": make("chapter6_points", part="y", n=40, seed=4),
+                **make_parts("chapter6_points", ("x", "y"), n=40, seed=4),
                 "order": 3,
             },
         ),

@@ -19,14 +19,14 @@ summed in a fixed order (``(f * w).sum()``), as in the package.
 
 from __future__ import annotations
 
-from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
 
+from rlcourse.grading._cases import pick_part
 from rlcourse.grading.chapters import number_question
-from rlcourse.grading.compare import Verdict, array_close, magnitude
-from rlcourse.grading.questions import FACTORIES, Case, Mistake, Question, make, register
+from rlcourse.grading.compare import close_to
+from rlcourse.grading.questions import FACTORIES, Case, Mistake, Question, make_parts, register
 
 __all__ = ["QUESTIONS", "MOVES"]
 
@@ -43,19 +43,10 @@ def _transition(part: str, d: int, A: int, seed: int) -> Any:
         "f_next": rng.uniform(-1.0, 1.0, size=(A, d)),
         "reward": float(rng.normal()),
     }
-    if part not in parts:
-        raise ValueError(f"part must be one of {sorted(parts)}; got {part!r}")
-    return parts[part]
+    return pick_part(parts, part)
 
 
 FACTORIES["chapter7_transition"] = _transition
-
-
-def _close(name: str):
-    def compare(args: Mapping[str, Any], expected: dict, got: Any, options: Mapping[str, Any]) -> Verdict:
-        return array_close(expected[name], got, atol=1e-9 * magnitude(expected[name]), name=name)
-
-    return compare
 
 
 # ----------------------------------------------------------------------
@@ -115,7 +106,7 @@ LINEAR_Q_UPDATE = Question(
     function="linear_q_update",
     returns=("w",),
     expected=lambda **args: _w(_update(**args)),
-    compare=_close("w"),
+    compare=close_to("w"),
     cases=(
         Case("the lecture's w0, w1, w2: (3,1) up to (3,2), R = -0.04, gamma 1, alpha 0.1", dict(_TSENG)),
         Case(
@@ -133,10 +124,7 @@ LINEAR_Q_UPDATE = Question(
         Case(
             "random features of 5 actions, 6 weights, gamma 0.9",
             {
-                "w": make("chapter7_transition", part="w", d=6, A=5, seed=1),
-                "f_sa": make("chapter7_transition", part="f_sa", d=6, A=5, seed=1),
-                "f_next": make("chapter7_transition", part="f_next", d=6, A=5, seed=1),
-                "reward": make("chapter7_transition", part="reward", d=6, A=5, seed=1),
+                **make_parts("chapter7_transition", ("w", "f_sa", "f_next", "reward"), d=6, A=5, seed=1),
                 "terminated": False,
                 "alpha": 0.2,
                 "gamma": 0.9,
@@ -145,10 +133,7 @@ LINEAR_Q_UPDATE = Question(
         Case(
             "random features of 3 actions, 4 weights, gamma 0.5",
             {
-                "w": make("chapter7_transition", part="w", d=4, A=3, seed=2),
-                "f_sa": make("chapter7_transition", part="f_sa", d=4, A=3, seed=2),
-                "f_next": make("chapter7_transition", part="f_next", d=4, A=3, seed=2),
-                "reward": make("chapter7_transition", part="reward", d=4, A=3, seed=2),
+                **make_parts("chapter7_transition", ("w", "f_sa", "f_next", "reward"), d=4, A=3, seed=2),
                 "terminated": False,
                 "alpha": 0.5,
                 "gamma": 0.5,
@@ -231,7 +216,7 @@ PACMAN_FEATURES = Question(
     function="pacman_features",
     returns=("f",),
     expected=lambda pacman, ghost, dots, action: _f(_pacman(pacman, ghost, dots, action)),
-    compare=_close("f"),
+    compare=close_to("f"),
     cases=(
         Case("the chapter's board, action up", {**_BOARD, "action": "up"}),
         Case("the chapter's board, action down (onto a dot)", {**_BOARD, "action": "down"}),

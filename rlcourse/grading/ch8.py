@@ -23,9 +23,10 @@ from typing import Any
 import numpy as np
 
 from rlcourse.envs.pendulum import nearest_cell, pendulum_step
+from rlcourse.grading._cases import pick_part
 from rlcourse.grading.chapters import number_question
 from rlcourse.grading.compare import Mismatch, Verdict, array_close, describe, unpack
-from rlcourse.grading.questions import FACTORIES, Case, Mistake, Question, make, register
+from rlcourse.grading.questions import FACTORIES, Case, Mistake, Question, make_parts, register
 
 __all__ = ["QUESTIONS"]
 
@@ -40,9 +41,7 @@ def _states(part: str, n: int, seed: int) -> np.ndarray:
         "omega": rng.uniform(-6.5, 6.5, n),
         "u": rng.choice([-5.0, 0.0, 5.0], n),
     }
-    if part not in parts:
-        raise ValueError(f"part must be one of {sorted(parts)}; got {part!r}")
-    return parts[part]
+    return pick_part(parts, part)
 
 
 FACTORIES["chapter8_states"] = _states
@@ -112,9 +111,7 @@ EULER_STEP = Question(
         Case(
             "200 random states and controls, 0.1 s in 10 sub-steps",
             {
-                "theta": make("chapter8_states", part="theta", n=200, seed=1),
-                "omega": make("chapter8_states", part="omega", n=200, seed=1),
-                "u": make("chapter8_states", part="u", n=200, seed=1),
+                **make_parts("chapter8_states", ("theta", "omega", "u"), n=200, seed=1),
                 "dt": 0.1,
                 "substeps": 10,
             },
@@ -122,9 +119,7 @@ EULER_STEP = Question(
         Case(
             "50 random states, 0.2 s in 4 sub-steps",
             {
-                "theta": make("chapter8_states", part="theta", n=50, seed=2),
-                "omega": make("chapter8_states", part="omega", n=50, seed=2),
-                "u": make("chapter8_states", part="u", n=50, seed=2),
+                **make_parts("chapter8_states", ("theta", "omega", "u"), n=50, seed=2),
                 "dt": 0.2,
                 "substeps": 4,
             },
@@ -219,8 +214,7 @@ NEAREST_CELL = Question(
         Case(
             "100 random states, 30 x 20 cells",
             {
-                "theta": make("chapter8_states", part="theta", n=100, seed=3),
-                "omega": make("chapter8_states", part="omega", n=100, seed=3),
+                **make_parts("chapter8_states", ("theta", "omega"), n=100, seed=3),
                 "n_theta": 30,
                 "n_omega": 20,
             },

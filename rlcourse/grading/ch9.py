@@ -18,15 +18,15 @@ relative to the size of the answer (their inputs are small and well scaled).
 
 from __future__ import annotations
 
-from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
 
 from rlcourse import nn
+from rlcourse.grading._cases import pick_part
 from rlcourse.grading.chapters import number_question
-from rlcourse.grading.compare import Verdict, array_close, magnitude
-from rlcourse.grading.questions import FACTORIES, Case, Mistake, Question, make, register
+from rlcourse.grading.compare import close_to
+from rlcourse.grading.questions import FACTORIES, Case, Mistake, Question, make_parts, register
 
 __all__ = ["QUESTIONS"]
 
@@ -38,28 +38,17 @@ def _net(part: str, sizes: list[int], seed: int) -> Any:
     biases = [rng.normal(0.0, 0.1, size=b) for b in sizes[1:]]
     X = rng.normal(size=(7, sizes[0]))
     parts = {"weights": weights, "biases": biases, "X": X}
-    if part not in parts:
-        raise ValueError(f"part must be one of {sorted(parts)}; got {part!r}")
-    return parts[part]
+    return pick_part(parts, part)
 
 
 def _unit(part: str, n: int, d: int, seed: int) -> np.ndarray:
     """The weights ``"w"``, inputs ``"X"`` or targets ``"y"`` of a random sigmoid-unit regression problem."""
     rng = np.random.default_rng(seed)
     parts = {"w": rng.normal(size=d), "X": rng.normal(size=(n, d)), "y": rng.uniform(0.0, 1.0, size=n)}
-    if part not in parts:
-        raise ValueError(f"part must be one of {sorted(parts)}; got {part!r}")
-    return parts[part]
+    return pick_part(parts, part)
 
 
 FACTORIES.update({"chapter9_net": _net, "chapter9_unit": _unit})
-
-
-def _close(name: str):
-    def compare(args: Mapping[str, Any], expected: dict, got: Any, options: Mapping[str, Any]) -> Verdict:
-        return array_close(expected[name], got, atol=1e-9 * magnitude(expected[name]), name=name)
-
-    return compare
 
 
 # ----------------------------------------------------------------------
@@ -91,30 +80,25 @@ FORWARD = Question(
     function="relu_net_forward",
     returns=("y",),
     expected=_expected_forward,
-    compare=_close("y"),
+    compare=close_to("y"),
     cases=(
         Case(
             "one hidden layer of 3 ReLUs, 2 inputs, 1 output, 2 samples",
             {
-                "weights": make("chapter9_net", part="weights", sizes=[2, 3, 1], seed=1),
-                "biases": make("chapter9_net", part="biases", sizes=[2, 3, 1], seed=1),
+                **make_parts("chapter9_net", ("weights", "biases"), sizes=[2, 3, 1], seed=1),
                 "X": [[1.0, -1.0], [0.5, 2.0]],
             },
         ),
         Case(
             "the lecture's shape, 1 -> 64 -> 64 -> 64 -> 1, 7 samples",
             {
-                "weights": make("chapter9_net", part="weights", sizes=[1, 64, 64, 64, 1], seed=2),
-                "biases": make("chapter9_net", part="biases", sizes=[1, 64, 64, 64, 1], seed=2),
-                "X": make("chapter9_net", part="X", sizes=[1, 64, 64, 64, 1], seed=2),
+                **make_parts("chapter9_net", ("weights", "biases", "X"), sizes=[1, 64, 64, 64, 1], seed=2),
             },
         ),
         Case(
             "3 inputs -> 5 -> 4 -> 2 outputs (one per action), 7 samples",
             {
-                "weights": make("chapter9_net", part="weights", sizes=[3, 5, 4, 2], seed=3),
-                "biases": make("chapter9_net", part="biases", sizes=[3, 5, 4, 2], seed=3),
-                "X": make("chapter9_net", part="X", sizes=[3, 5, 4, 2], seed=3),
+                **make_parts("chapter9_net", ("weights", "biases", "X"), sizes=[3, 5, 4, 2], seed=3),
             },
         ),
     ),
@@ -172,7 +156,7 @@ SIGMOID_GRADIENT = Question(
     function="sigmoid_unit_gradient",
     returns=("grad",),
     expected=lambda w, X, y: _g(_gradient(w, X, y)),
-    compare=_close("grad"),
+    compare=close_to("grad"),
     cases=(
         Case(
             "one weight, the chapter's kind of data (3 samples)",
@@ -181,17 +165,13 @@ SIGMOID_GRADIENT = Question(
         Case(
             "3 inputs, 20 samples",
             {
-                "w": make("chapter9_unit", part="w", n=20, d=3, seed=1),
-                "X": make("chapter9_unit", part="X", n=20, d=3, seed=1),
-                "y": make("chapter9_unit", part="y", n=20, d=3, seed=1),
+                **make_parts("chapter9_unit", ("w", "X", "y"), n=20, d=3, seed=1),
             },
         ),
         Case(
             "5 inputs, 50 samples",
             {
-                "w": make("chapter9_unit", part="w", n=50, d=5, seed=2),
-                "X": make("chapter9_unit", part="X", n=50, d=5, seed=2),
-                "y": make("chapter9_unit", part="y", n=50, d=5, seed=2),
+                **make_parts("chapter9_unit", ("w", "X", "y"), n=50, d=5, seed=2),
             },
         ),
     ),

@@ -31,7 +31,7 @@ numpy arrays and Python scalars, and anything else into :class:`Opaque` or
 
 from __future__ import annotations
 
-from collections.abc import Hashable, Mapping, Sequence
+from collections.abc import Callable, Hashable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -374,6 +374,24 @@ def policy_up_to_ties(
 def magnitude(x: np.ndarray) -> float:
     """``max(1, max |x|)``: the scale that relative tolerances of answers are taken against."""
     return max(1.0, float(np.max(np.abs(x), initial=0.0)))
+
+
+def close_to(name: str, rtol: float = 1e-9) -> Callable[..., Verdict]:
+    """A question's ``compare``: the answer within ``rtol`` times the magnitude of ``expected[name]`` of it.
+
+    Examples
+    --------
+    >>> compare = close_to("w")
+    >>> compare({}, {"w": np.array([1.0, 2.0])}, np.array([1.0, 2.0 + 1e-12]), {}).passed
+    True
+    >>> print(compare({}, {"w": np.array([1.0, 2.0])}, np.array([1.0, 2.5]), {}).message)
+    w differs at 1 of 2 entries; first: [1] expected 2, got 2.5
+    """
+
+    def compare(args: Mapping[str, Any], expected: dict, got: Any, options: Mapping[str, Any]) -> Verdict:
+        return array_close(expected[name], got, atol=rtol * magnitude(expected[name]), name=name)
+
+    return compare
 
 
 def action_values_close(

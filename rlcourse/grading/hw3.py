@@ -195,18 +195,7 @@ LECTURE_U = [0.29, 0.25, 0.34, 0.12, 0.39, 0.48, -1.0, 0.51, 0.64, 0.80, 1.0]
 
 
 def _td_expected(
-    v,
-    s,
-    r,
-    s_next,
-    terminated,
-    alpha,
-    gamma,
-    *,
-    swap: bool = False,
-    bootstrap: bool = False,
-    wrong_state: bool = False,
-    sign: float = 1.0,
+    v, s, r, s_next, terminated, alpha, gamma, *, swap=False, bootstrap=False, wrong_state=False, sign=1.0
 ) -> dict[str, Any] | None:
     from rlcourse.td import td_update
 

@@ -39,7 +39,7 @@ from typing import Any, Literal
 import numpy as np
 
 from rlcourse.grading import _harness
-from rlcourse.grading._cases import FACTORIES, Case, Make, build_args, make
+from rlcourse.grading._cases import FACTORIES, Case, Make, build_args, make, make_parts
 from rlcourse.grading.compare import Verdict, decode
 
 __all__ = [
@@ -54,6 +54,7 @@ __all__ = [
     "evaluate_case",
     "get_question",
     "make",
+    "make_parts",
     "register",
     "run_cases",
     "settle_hints",
