@@ -368,9 +368,16 @@ def os_module_file() -> str:
     return os.__file__
 
 
-def test_nbval_kernels_start_without_a_debugger() -> None:
+def test_nbval_kernels_start_without_a_debugger(monkeypatch) -> None:
     import nbval.kernel
 
+    opened: list = []  # nbval opens os.devnull for the kernel's stderr and never closes it: closed below
+
+    def open_and_keep(*args, **kwargs):
+        opened.append(open(*args, **kwargs))
+        return opened[-1]
+
+    monkeypatch.setattr(nbval.kernel, "open", open_and_keep, raising=False)
     _kernel.pytest_configure(None)  # what `pytest -p rlcourse.grading._kernel` does
     spec = nbval.kernel.NbvalKernelspecManager().get_kernel_spec(nbval.kernel.CURRENT_ENV_KERNEL_NAME)
     assert spec.argv[1:3] == ["-c", _kernel.LAUNCH_WITHOUT_DEBUGGER] and spec.argv[-2:] == ["-f", "{connection_file}"]
@@ -385,5 +392,7 @@ def test_nbval_kernels_start_without_a_debugger() -> None:
         )
     finally:
         kernel.stop()
+        for f in opened:
+            f.close()
     assert "debugger" not in info.get("supported_features", [])
     assert "".join(outputs) == "None\n"

@@ -25,7 +25,7 @@ import numpy as np
 
 from rlcourse import mc
 from rlcourse.grading.chapters import number_question
-from rlcourse.grading.compare import Verdict, array_close, magnitude, values_close
+from rlcourse.grading.compare import Verdict, close_to, magnitude, values_close
 from rlcourse.grading.questions import FACTORIES, Case, Mistake, Question, make, register
 
 __all__ = ["QUESTIONS"]
@@ -92,17 +92,13 @@ def _g(x: Any) -> dict[str, Any]:
     return {"G": np.asarray(x, dtype=float)}
 
 
-def _returns_compare(args: Mapping[str, Any], expected: dict, got: Any, options: Mapping[str, Any]) -> Verdict:
-    return array_close(expected["G"], got, atol=1e-9 * magnitude(expected["G"]), name="G")
-
-
 RETURNS = Question(
     id="ch2.returns",
     title="The return after every step",
     function="returns_to_go",
     returns=("G",),
     expected=lambda rewards, gamma: _g(mc.discounted_returns(list(map(float, rewards)), gamma)),
-    compare=_returns_compare,
+    compare=close_to("G"),
     cases=(
         Case("the lecture's first trial, gamma 1", {"rewards": [-0.04] * 7 + [1.0], "gamma": 1.0}),
         Case("three rewards of 1, gamma 0.5", {"rewards": [1.0, 1.0, 1.0], "gamma": 0.5}),

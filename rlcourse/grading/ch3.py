@@ -26,7 +26,7 @@ import numpy as np
 from rlcourse import td
 from rlcourse.grading import ch2  # noqa: F401  (its episode factory)
 from rlcourse.grading.chapters import number_question
-from rlcourse.grading.compare import Verdict, array_close, magnitude, values_close
+from rlcourse.grading.compare import Verdict, close_to, magnitude, values_close
 from rlcourse.grading.questions import FACTORIES, Case, Mistake, Question, make, make_parts, register
 
 __all__ = ["QUESTIONS", "TSENG_TABLE"]
@@ -98,10 +98,6 @@ def _d(x: Any) -> dict[str, Any]:
     return {"delta": np.asarray(x, dtype=float)}
 
 
-def _delta_compare(args: Mapping[str, Any], expected: dict, got: Any, options: Mapping[str, Any]) -> Verdict:
-    return array_close(expected["delta"], got, atol=1e-9 * magnitude(expected["delta"]), name="delta")
-
-
 TRIAL_3 = [0, 1, 2, 5, 6, 6]  # (1,1) (2,1) (3,1) (3,2) (4,2), and the state the exit step returns
 
 TD_ERRORS = Question(
@@ -110,7 +106,7 @@ TD_ERRORS = Question(
     function="td_errors",
     returns=("delta",),
     expected=lambda v, states, rewards, gamma, terminated: _d(_errors(v, states, rewards, gamma, terminated)),
-    compare=_delta_compare,
+    compare=close_to("delta"),
     cases=(
         Case(
             "the slide's third trial, the slide's utilities, gamma 1",
