@@ -23,14 +23,14 @@ computations, compared the same way.
 from __future__ import annotations
 
 import copy
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from typing import Any
 
 import numpy as np
 
 from rlcourse import trajopt
 from rlcourse.grading.chapters import number_question
-from rlcourse.grading.compare import close_to
+from rlcourse.grading.compare import Verdict, array_close, magnitude
 from rlcourse.grading.questions import FACTORIES, Case, Mistake, Question, make, make_parts, register
 
 __all__ = ["QUESTIONS", "lq_problem"]
@@ -155,6 +155,10 @@ FACTORIES.update(
 )
 
 
+def _close(expected: np.ndarray, got: Any, name: str) -> Verdict:
+    return array_close(expected, got, atol=1e-9 * magnitude(expected), name=name)
+
+
 # ----------------------------------------------------------------------
 # Exercise 12.1: the lecture's sampled gradient, with the right sign and scale
 # ----------------------------------------------------------------------
@@ -203,7 +207,7 @@ SAMPLED_GRADIENT = Question(
     function="sampled_gradient",
     returns=("grad",),
     expected=_expected_gradient,
-    compare=close_to("grad"),
+    compare=lambda args, expected, got, options: _close(expected["grad"], got, "grad"),
     cases=(
         Case("a quadratic in 3 controls, 4 directions, sigma 0.1", _gradient_args("quadratic", 4, 0.1, 3)),
         Case(
@@ -295,6 +299,13 @@ def _plan_variant(kind: str):
     return lambda samples, costs, temperature: _plan(samples, costs, temperature, kind=kind)
 
 
+def _plan_compare(args: Mapping[str, Any], expected: dict, got: Any, options: Mapping[str, Any]) -> Verdict:
+    if expected.get("not_finite"):  # the mistake of the overflowing exponentials: any NaN or inf in the answer
+        g = np.asarray(got, dtype=np.float64) if isinstance(got, np.ndarray) else None
+        return Verdict(g is not None and not np.all(np.isfinite(g)))
+    return _close(expected["plan"], got, "plan")
+
+
 _SMALL = {"samples": [[1.0, 0.0, -1.0], [2.0, 1.0, 0.0], [0.0, 0.0, 0.0], [-1.0, 3.0, 1.0]]}
 
 
@@ -304,7 +315,7 @@ MPPI_PLAN = Question(
     function="mppi_plan",
     returns=("plan",),
     expected=_plan_variant("right"),
-    compare=close_to("plan"),
+    compare=_plan_compare,
     cases=(
         Case(
             "four plans of three controls, costs (3, 1, 2, 5), temperature 1",
@@ -396,7 +407,7 @@ RICCATI = Question(
     function="riccati_cost_to_go",
     returns=("P0",),
     expected=_expected_riccati,
-    compare=close_to("P0"),
+    compare=lambda args, expected, got, options: _close(expected["P0"], got, "P0"),
     cases=(
         Case(
             "x' = x + u, Q = R = Qf = 1, one step (P0 = 1.5 by hand)",

@@ -21,17 +21,22 @@ the answer.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
 
 from rlcourse.grading._cases import pick_part
 from rlcourse.grading.chapters import choice_question
-from rlcourse.grading.compare import close_to
+from rlcourse.grading.compare import Verdict, array_close, magnitude
 from rlcourse.grading.questions import FACTORIES, Case, Mistake, Question, make, register
 from rlcourse.policy_gradient import softmax_policy
 
 __all__ = ["QUESTIONS", "reinforce_gradient"]
+
+
+def _close(expected: np.ndarray, got: Any, name: str) -> Verdict:
+    return array_close(expected, got, atol=1e-9 * magnitude(expected), name=name)
 
 
 # ----------------------------------------------------------------------
@@ -60,13 +65,20 @@ def _score_variant(kind: str):
     return lambda prefs, a: _score(prefs, a, kind=kind)
 
 
+def _score_compare(args: Mapping[str, Any], expected: dict, got: Any, options: Mapping[str, Any]) -> Verdict:
+    if expected.get("not_finite"):
+        g = np.asarray(got, dtype=np.float64) if isinstance(got, np.ndarray) else None
+        return Verdict(g is not None and not np.all(np.isfinite(g)))
+    return _close(expected["score"], got, "score")
+
+
 SCORE = Question(
     id="ch13.score",
     title="The score of the softmax policy",
     function="softmax_score",
     returns=("score",),
     expected=_score_variant("right"),
-    compare=close_to("score"),
+    compare=_score_compare,
     cases=(
         Case("four equal preferences (the uniform policy), action 1", {"prefs": [0.0, 0.0, 0.0, 0.0], "a": 1}),
         Case(
@@ -220,7 +232,7 @@ REINFORCE_ESTIMATE = Question(
     function="reinforce_estimate",
     returns=("grad",),
     expected=_expected_estimate,
-    compare=close_to("grad"),
+    compare=lambda args, expected, got, options: _close(expected["grad"], got, "grad"),
     cases=(
         Case(
             "4x3 world, gamma 0.9, random preferences, no baseline (zeros)",

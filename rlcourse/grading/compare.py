@@ -379,9 +379,6 @@ def magnitude(x: np.ndarray) -> float:
 def close_to(name: str, rtol: float = 1e-9) -> Callable[..., Verdict]:
     """A question's ``compare``: the answer within ``rtol`` times the magnitude of ``expected[name]`` of it.
 
-    An ``expected`` with ``"not_finite": True`` (a known mistake whose answer overflows) matches
-    any answer with a NaN or an infinity in it.
-
     Examples
     --------
     >>> compare = close_to("w")
@@ -392,9 +389,6 @@ def close_to(name: str, rtol: float = 1e-9) -> Callable[..., Verdict]:
     """
 
     def compare(args: Mapping[str, Any], expected: dict, got: Any, options: Mapping[str, Any]) -> Verdict:
-        if expected.get("not_finite"):  # a known mistake whose answer overflows: any NaN or inf in the answer is it
-            g = np.asarray(got, dtype=np.float64) if isinstance(got, np.ndarray) else None
-            return Verdict(g is not None and not np.all(np.isfinite(g)))
         return array_close(expected[name], got, atol=rtol * magnitude(expected[name]), name=name)
 
     return compare
