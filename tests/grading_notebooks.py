@@ -37,6 +37,32 @@ def answered(student: Path, answers: Mapping[str, str] | None = None) -> nbforma
     return nb
 
 
+def standard_submissions(
+    exercises: Path, homework: str, answers: Mapping[str, str]
+) -> dict[str, nbformat.NotebookNode]:
+    """The submissions every homework's grading test starts from: its source notebook (``source``, full marks),
+    the student notebook as handed out (``blank``), and that one with ``answers`` filled in (``partial``)."""
+    return {
+        "source": nbformat.read(exercises / "source" / f"{homework}.ipynb", as_version=4),
+        "blank": nbformat.read(exercises / f"{homework}.ipynb", as_version=4),
+        "partial": answered(exercises / f"{homework}.ipynb", answers),
+    }
+
+
+def grade_submissions(submissions: Mapping[str, nbformat.NotebookNode], homework: str, folder: Path, options) -> dict:
+    """Grade ``submissions`` (written as ``<name>_<homework>.ipynb`` into ``folder``) with ``options`` on 2 jobs,
+    against the sources in ``exercises/source``: their reports by name."""
+    from rlcourse.grading.grade import grade
+
+    paths = []
+    for name, nb in submissions.items():
+        paths.append(folder / f"{name}_{homework}.ipynb")
+        nbformat.write(nb, paths[-1])
+    source = Path(__file__).resolve().parents[1] / "exercises" / "source"
+    reports = grade(paths, source, folder / "out", jobs=2, options=options, progress=False, log=lambda line: None)
+    return {r["submission"].split("_")[0]: r for r in reports}
+
+
 def points(report: dict) -> dict[str, float]:
     """A report's automatic points, by question id."""
     return {q["id"]: q["points"] for q in report["questions"] if q["kind"] == "auto"}

@@ -15,11 +15,11 @@ import nbformat
 import numpy as np
 import pytest
 from grading_cases import assert_all_pass, assert_hint, public, results
-from grading_notebooks import answered, points, question, solutions
+from grading_notebooks import answered, grade_submissions, points, question, solutions, standard_submissions
 
 from rlcourse.grading import _cases, _harness, hw3
 from rlcourse.grading.compare import close_in_enough_seeds, frequencies_match, means_agree_over_seeds
-from rlcourse.grading.grade import GradeOptions, grade
+from rlcourse.grading.grade import GradeOptions
 from rlcourse.grading.markers import MarkerError, parse_source
 from rlcourse.grading.questions import Case, build_args, get_question, make
 
@@ -705,8 +705,7 @@ PARTIAL = (
 )
 
 
-def submission(answers: dict[str, str]) -> nbformat.NotebookNode:
-    return answered(ROOT / "exercises" / "hw3_rl.ipynb", answers)
+submission = functools.partial(answered, ROOT / "exercises" / "hw3_rl.ipynb")  # the student notebook, answered
 
 
 @pytest.fixture(scope="module")
@@ -714,9 +713,7 @@ def graded(tmp_path_factory: pytest.TempPathFactory) -> dict:
     root = tmp_path_factory.mktemp("hw3")
     sol = solutions(SOURCE / "hw3_rl.ipynb")
     subs = {
-        "source": nbformat.read(SOURCE / "hw3_rl.ipynb", as_version=4),
-        "blank": nbformat.read(ROOT / "exercises" / "hw3_rl.ipynb", as_version=4),
-        "partial": submission({k: v for k, v in sol.items() if k in PARTIAL}),
+        **standard_submissions(ROOT / "exercises", "hw3_rl", {k: v for k, v in sol.items() if k in PARTIAL}),
         # ridge with lam added to every entry of X^T X (no other answer uses ridge), and SARSA's target in the
         # Q-learning loop
         "mistake": submission(
@@ -746,12 +743,7 @@ def graded(tmp_path_factory: pytest.TempPathFactory) -> dict:
         .cells[[c.metadata.get("rlcourse", {}).get("id") for c in subs["mistake"].cells].index("hw3.q_learning")]
         .source
     )
-    paths = []
-    for name, nb in subs.items():
-        paths.append(root / f"{name}_hw3_rl.ipynb")
-        nbformat.write(nb, paths[-1])
-    reports = grade(paths, SOURCE, root / "out", jobs=2, options=OPTIONS, progress=False, log=lambda line: None)
-    return {r["submission"].split("_")[0]: r for r in reports}
+    return grade_submissions(subs, "hw3_rl", root, OPTIONS)
 
 
 @pytest.mark.slow

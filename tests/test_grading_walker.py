@@ -4,13 +4,14 @@ classifier of the learning question, and the project graded end to end."""
 
 from __future__ import annotations
 
+import functools
 from pathlib import Path
 
 import nbformat
 import numpy as np
 import pytest
 from grading_cases import assert_all_pass, assert_hint, public, results
-from grading_notebooks import answered, points, solutions
+from grading_notebooks import answered, grade_submissions, points, solutions, standard_submissions
 
 from rlcourse.envs.walker import (
     ACTIONS,
@@ -23,7 +24,7 @@ from rlcourse.envs.walker import (
 from rlcourse.envs.walker import forward_kinematics as package_fk
 from rlcourse.grading import _cases
 from rlcourse.grading import walker_project as wp
-from rlcourse.grading.grade import GradeOptions, grade
+from rlcourse.grading.grade import GradeOptions
 from rlcourse.grading.markers import parse_source
 from rlcourse.grading.questions import build_args, get_question, make
 from rlcourse.walker_study import CODE, WalkerConfig, greedy_walk, learn_walker_lanes
@@ -450,8 +451,7 @@ PARTIAL = (
 )
 
 
-def submission(answers: dict[str, str]) -> nbformat.NotebookNode:
-    return answered(ROOT / "exercises" / "walker_project.ipynb", answers)
+submission = functools.partial(answered, ROOT / "exercises" / "walker_project.ipynb")  # the student notebook, answered
 
 
 @pytest.fixture(scope="module")
@@ -461,17 +461,10 @@ def graded(tmp_path_factory: pytest.TempPathFactory) -> dict:
     no_fix = sol["walker_project.episode_rewards"].replace("        if foot_x > record:", "        if True:")
     assert no_fix != sol["walker_project.episode_rewards"]
     subs = {
-        "source": nbformat.read(SOURCE / "walker_project.ipynb", as_version=4),
-        "blank": nbformat.read(ROOT / "exercises" / "walker_project.ipynb", as_version=4),
-        "partial": submission({k: v for k, v in sol.items() if k in PARTIAL}),
+        **standard_submissions(ROOT / "exercises", "walker_project", {k: v for k, v in sol.items() if k in PARTIAL}),
         "mistake": submission({**sol, "walker_project.episode_rewards": no_fix}),
     }
-    paths = []
-    for name, nb in subs.items():
-        paths.append(root / f"{name}_walker_project.ipynb")
-        nbformat.write(nb, paths[-1])
-    reports = grade(paths, SOURCE, root / "out", jobs=2, options=OPTIONS, progress=False, log=lambda line: None)
-    return {r["submission"].split("_")[0]: r for r in reports}
+    return grade_submissions(subs, "walker_project", root, OPTIONS)
 
 
 @pytest.mark.slow
