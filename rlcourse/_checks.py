@@ -156,6 +156,27 @@ def check_generator(rng: Any, name: str = "rng") -> np.random.Generator:
     )
 
 
+def check_finite(value: Any, name: str) -> np.ndarray:
+    """``value`` as a float64 array of any shape, every entry a finite number.
+
+    >>> check_finite([0.5, float("inf")], "theta")
+    Traceback (most recent call last):
+    ...
+    ValueError: theta contains NaN or infinite values
+    >>> check_finite("up", "theta")
+    Traceback (most recent call last):
+    ...
+    ValueError: theta must be numeric; got 'up'
+    """
+    try:
+        a = np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be numeric; got {value!r}") from None
+    if not np.all(np.isfinite(a)):
+        raise ValueError(f"{name} contains NaN or infinite values")
+    return a
+
+
 def check_array(value: Any, name: str, *, ndim: tuple[int, ...], what: str) -> np.ndarray:
     """``value`` as a finite float64 array with one of the numbers of dimensions ``ndim``.
 

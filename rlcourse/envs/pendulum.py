@@ -37,7 +37,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from rlcourse._checks import check_count, check_real
+from rlcourse._checks import check_count, check_finite, check_real
 from rlcourse.mdp import TabularMDP
 
 __all__ = [
@@ -171,12 +171,7 @@ def _step_scalar(
 
 
 def pendulum_cost(
-    theta: Any,
-    omega: Any,
-    u: Any,
-    *,
-    cost_omega: float = _COST_OMEGA,
-    cost_u: float = _COST_U,
+    theta: Any, omega: Any, u: Any, *, cost_omega: float = _COST_OMEGA, cost_u: float = _COST_U
 ) -> np.ndarray:
     r"""The cost :math:`g(x, u) = (\theta - \pi)^2 + c_\omega \omega^2 + c_u u^2`.
 
@@ -839,13 +834,8 @@ def animate(
 def animation_html(
     states: Any, *, dt: float = _DT, controls: Sequence[float] | None = None, figsize: float = 2.6, dpi: int = 60
 ) -> str:
-    """The animation of :func:`animate` as self-contained HTML (``to_jshtml``).
-
-    The frames are embedded as PNG images with JavaScript controls, so it
-    plays in a static page without a kernel; it is reproducible and loads
-    nothing from the network (see :func:`rlcourse.plotting.offline_jshtml`).
-
-    Display it with ``IPython.display.HTML(animation_html(states))``.
+    """The animation of :func:`animate` as offline HTML (:func:`rlcourse.plotting.offline_jshtml`), which plays
+    in a static page without a kernel: ``IPython.display.HTML(animation_html(states))``.
 
     Parameters
     ----------
@@ -863,15 +853,7 @@ def animation_html(
 
 
 def _broadcast_state(theta: Any, omega: Any, u: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    arrays = []
-    for value, name in ((theta, "theta"), (omega, "omega"), (u, "u")):
-        try:
-            a = np.asarray(value, dtype=np.float64)
-        except (TypeError, ValueError):
-            raise ValueError(f"{name} must be numeric; got {value!r}") from None
-        if not np.all(np.isfinite(a)):
-            raise ValueError(f"{name} contains NaN or infinite values")
-        arrays.append(a)
+    arrays = [check_finite(theta, "theta"), check_finite(omega, "omega"), check_finite(u, "u")]
     try:
         return tuple(np.broadcast_arrays(*arrays))
     except ValueError:

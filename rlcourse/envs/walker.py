@@ -108,7 +108,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from rlcourse._checks import check_choice, check_count
+from rlcourse._checks import check_choice, check_count, check_finite
 
 __all__ = [
     "ACTIONS",
@@ -200,8 +200,8 @@ def forward_kinematics(theta1: Any, theta2: Any, *, degrees: bool = False) -> tu
     >>> np.round(foot, 4).tolist()
     [[-1.4142, 0.0], [1.4142, -0.0]]
     """
-    t1 = _as_angles(theta1, "theta1")
-    t2 = _as_angles(theta2, "theta2")
+    t1 = check_finite(theta1, "theta1")
+    t2 = check_finite(theta2, "theta2")
     try:
         t1, t2 = np.broadcast_arrays(t1, t2)
     except ValueError:
@@ -255,8 +255,8 @@ def base_change(
     >>> float(t1), float(t2), np.round(b, 4).tolist()
     (135.0, 90.0, [2.8284, 0.0])
     """
-    t1 = _as_angles(theta1, "theta1")
-    t2 = _as_angles(theta2, "theta2")
+    t1 = check_finite(theta1, "theta1")
+    t2 = check_finite(theta2, "theta2")
     base = _as_points(base, "base")
     foot = _as_points(foot, "foot")
     half, full = (180.0, 360.0) if degrees else (np.pi, 2.0 * np.pi)
@@ -731,8 +731,8 @@ def animate(
     Returns
     -------
     matplotlib.animation.FuncAnimation
-        Its figure is closed (not shown as a still image in a notebook);
-        call ``.to_jshtml()``, or use :func:`animation_html`.
+        Play it with ``.to_jshtml()`` or :func:`animation_html`.  (Its figure is closed, so that a
+        notebook does not also show it as a still image.)
     """
     import matplotlib.pyplot as plt
     from matplotlib.animation import FuncAnimation
@@ -787,14 +787,9 @@ def animate(
 
 
 def animation_html(positions: Any, **kwargs: Any) -> str:
-    """The animation of :func:`animate` as self-contained HTML (``to_jshtml``).
-
-    The frames are embedded as PNG images with JavaScript controls, so it
-    plays in a static page without a kernel; it is reproducible and loads
-    nothing from the network (see :func:`rlcourse.plotting.offline_jshtml`).
-    Display it with
-    ``IPython.display.HTML(animation_html(positions))``.  Keyword arguments
-    go to :func:`animate`.
+    """The animation of :func:`animate` (``kwargs`` go to it) as offline HTML
+    (:func:`rlcourse.plotting.offline_jshtml`), which plays in a static page without a kernel:
+    ``IPython.display.HTML(animation_html(positions))``.
     """
     from rlcourse.plotting import offline_jshtml
 
@@ -804,16 +799,6 @@ def animation_html(positions: Any, **kwargs: Any) -> str:
 # ----------------------------------------------------------------------
 # Validation
 # ----------------------------------------------------------------------
-
-
-def _as_angles(value: Any, name: str) -> np.ndarray:
-    try:
-        a = np.asarray(value, dtype=np.float64)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be numeric; got {value!r}") from None
-    if not np.all(np.isfinite(a)):
-        raise ValueError(f"{name} contains NaN or infinite values")
-    return a
 
 
 def _as_points(value: Any, name: str) -> np.ndarray:
