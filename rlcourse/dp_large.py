@@ -80,6 +80,14 @@ __all__ = [
 #: from 10^4 to 2.5 * 10^5 states, where ``q`` stays in the last-level cache anyway.
 BLOCK_BYTES = 1 << 20
 
+#: Greedy actions of a block of at most this many states come from one ``np.argmax`` (measured on grid
+#: worlds of 4 actions: 3 against 11 us at 100 states, 12 against 9 us at 900).
+_ARGMAX_MAX_STATES = 400
+
+#: Modified policy iteration's evaluation sweeps of a sparse MDP of at most this many rows (``S * A``)
+#: multiply all of ``P``, not the policy's rows taken out of it, without numba (see ``_policy_sweeps``).
+_FULL_PRODUCT_MAX_ROWS = 2000
+
 #: Exact evaluation of a *sparse* chain uses a sparse direct solve (SuperLU,
 #: :func:`scipy.sparse.linalg.spsolve`) up to this many states, and above it iterative
 #: evaluation to a guaranteed sup-norm error (``gamma < 1``) or restarted GMRES
@@ -173,30 +181,43 @@ class _Sweeps:
         if self.compiled is not None:
             indptr, indices, data, b = self.args
             return float(self.compiled(indptr, indices, data, b, self.gamma, v, out, self.A, policy))
-        maximum = np.maximum.reduce  # np.max's Python wrapper would add a microsecond per call
+        if len(self.blocks) == 1:  # a small MDP: one block of all the states, no slices (a fifth of its sweep)
+            _, _, M, b = self.blocks[0]
+            return float(self._block(M, b, v, v, out, self.diff, policy))
         for i, (s0, s1, M, b) in enumerate(self.blocks):
-            q = M @ v  # the block's rows (action-major): each row's products summed in its order
-            q *= self.gamma
-            q += b
-            q_a = q.reshape(self.A, s1 - s0)
-            o = out[s0:s1]
-            maximum(q_a, axis=0, out=o)
-            if policy is not None:
-                self._first_max(q_a, o, policy[s0:s1])
-            diff = self.diff[: s1 - s0]
-            np.subtract(o, v[s0:s1], out=diff)
-            np.abs(diff, out=diff)
-            self.change[i] = maximum(diff)
-        return float(maximum(self.change))  # a NaN in any block propagates
+            part = None if policy is None else policy[s0:s1]
+            self.change[i] = self._block(M, b, v, v[s0:s1], out[s0:s1], self.diff[: s1 - s0], part)
+        return float(np.maximum.reduce(self.change))  # a NaN in any block propagates
+
+    def _block(self, M: Any, b, v, v_block, out, diff, policy: np.ndarray | None) -> float:
+        """One block of states: ``out = max_a (b + gamma M v)`` (``M``'s rows action-major), its greedy actions
+        into ``policy`` if given; returns ``max |out - v_block|``.  All but ``M`` are float arrays.
+
+        ``np.maximum.reduce`` rather than ``np.max``, whose Python wrapper would add a microsecond per call.
+        """
+        q = M @ v  # the block's rows: each row's products summed in its order
+        q *= self.gamma
+        q += b
+        q_a = q.reshape(self.A, out.size)
+        np.maximum.reduce(q_a, axis=0, out=out)
+        if policy is not None:
+            self._first_max(q_a, out, policy)
+        np.subtract(out, v_block, out=diff)
+        np.abs(diff, out=diff)
+        return np.maximum.reduce(diff)
 
     def _first_max(self, q_a: np.ndarray, best: np.ndarray, out: np.ndarray) -> None:
         """``out = argmax_a q_a[a]`` (the lowest index among ties), for the ``A`` rows ``q_a`` whose max is ``best``.
 
         The index of the first maximum is the number of leading actions below it, counted
         without branches: ``np.argmax`` over the short axis of ``q`` (one call per state),
-        or a masked assignment per action, took 5 times as long.
+        or a masked assignment per action, took 5 times as long, except on blocks of at most
+        :data:`_ARGMAX_MAX_STATES` states (where a NaN in ``q_a`` may give another action).
         """
         n = best.size
+        if n <= _ARGMAX_MAX_STATES:  # one call of np.argmax is faster here (measured: 3 against 11 us at 100 states)
+            np.argmax(q_a, axis=0, out=out)
+            return
         less, leading, count = self.less[:n], self.leading[:n], self.count[:n]
         np.less(q_a[0], best, out=leading)
         np.copyto(count, leading)
@@ -273,9 +294,17 @@ def _policy_sweeps(mdp: Any, policy: np.ndarray, u: np.ndarray, k: int) -> np.nd
         b = np.ascontiguousarray(mdp.R).reshape(S * A)
         return kernels.policy_sweeps(unsigned(P.indptr), unsigned(P.indices), P.data, b, mdp.gamma, A, policy, u, k)
     rows = np.arange(S) * A + policy
-    P_pi, r_pi = P[rows], mdp.R.reshape(S * A)[rows]
+    r_pi = mdp.R.reshape(S * A)[rows]
+    # _affine's operations (without its look for compiled kernels each time) on the policy's rows of P:
+    # on a small MDP the whole product and a gather of those rows, faster than taking them out of P first
+    # (measured: P[rows] took 81 us at 400 rows, as long as 20 products)
+    P_pi = P if S * A <= _FULL_PRODUCT_MAX_ROWS else P[rows]
     for _ in range(k):
-        u = _affine(P_pi, u, mdp.gamma, r_pi)
+        u = P_pi @ u
+        if P_pi is P:
+            u = u[rows]
+        u *= mdp.gamma
+        u += r_pi
     return u
 
 

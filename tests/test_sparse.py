@@ -327,6 +327,19 @@ def test_the_sweeps_of_dp_large_do_not_change_a_single_bit(monkeypatch, kind, bl
             np.testing.assert_array_equal(b.v, b.q.max(axis=1))
 
 
+@pytest.mark.parametrize("mdp", large_cases(), ids=lambda mdp: f"{mdp.n_states}x{mdp.n_actions}")
+def test_the_small_mdp_shortcuts_of_the_blocked_sweeps_give_the_same_bits(monkeypatch, mdp):
+    """Greedy actions by one np.argmax, and evaluation sweeps on all of P, against the general way."""
+    monkeypatch.setattr(dp_large, "compiled_kernels", lambda: None)
+    results = []
+    for argmax_states, full_rows in ((400, 2000), (0, 0)):
+        monkeypatch.setattr(dp_large, "_ARGMAX_MAX_STATES", argmax_states)
+        monkeypatch.setattr(dp_large, "_FULL_PRODUCT_MAX_ROWS", full_rows)
+        results.append((value_iteration(mdp, tol=1e-9), modified_policy_iteration(mdp, k=3, tol=1e-9)))
+    for a, b in zip(*results):
+        same_result(a, b)
+
+
 def test_one_block_holds_a_small_mdp(monkeypatch):
     monkeypatch.setattr(dp_large, "compiled_kernels", lambda: None)
     assert len(dp_large._Sweeps(grid_world(20, 20)).blocks) == 1  # 400 states in one block of at most 1 MiB
