@@ -336,6 +336,24 @@ def _prediction_compare(args: Mapping[str, Any], expected: dict, got: Any, optio
     )
 
 
+def _prediction_case(description: str, gamma: float, layout: list[str] | None, **world: Any) -> Case:
+    """A case of TD prediction on a 4x3 world (``layout``, or the slides' if None) and its optimal policy:
+    100 episodes, alpha 0.1, 20 seeds, 2 points; ``world``: more arguments of the grid world."""
+    where = {} if layout is None else {"layout": layout}
+    return Case(
+        description,
+        {
+            "env": make("gridworld", **where, **world),
+            "policy": make("optimal_policy", **where, gamma=gamma),
+            "n_episodes": 100,
+            "alpha": 0.1,
+            "gamma": gamma,
+        },
+        points=2,
+        seeds=tuple(range(20)),
+    )
+
+
 TD_PREDICTION = Question(
     id="hw3.td_prediction",
     title="TD(0) prediction on the grid world",
@@ -345,41 +363,12 @@ TD_PREDICTION = Question(
     compare=_prediction_compare,
     seed_arg="seed",
     cases=(
-        Case(
-            "4x3 world, every start cell, the optimal policy, gamma 0.9, alpha 0.1, 100 episodes",
-            {
-                "env": make("gridworld", layout=EVERY_START),
-                "policy": make("optimal_policy", layout=EVERY_START, gamma=0.9),
-                "n_episodes": 100,
-                "alpha": 0.1,
-                "gamma": 0.9,
-            },
-            points=2,
-            seeds=tuple(range(20)),
+        _prediction_case(
+            "4x3 world, every start cell, the optimal policy, gamma 0.9, alpha 0.1, 100 episodes", 0.9, EVERY_START
         ),
-        Case(
-            "the same, episodes cut (truncated) after 6 steps",
-            {
-                "env": make("gridworld", layout=EVERY_START, time_limit=6),
-                "policy": make("optimal_policy", layout=EVERY_START, gamma=0.9),
-                "n_episodes": 100,
-                "alpha": 0.1,
-                "gamma": 0.9,
-            },
-            points=2,
-            seeds=tuple(range(20)),
-        ),
-        Case(
-            "the slides' 4x3 world from (1,1), the optimal policy, gamma 1, alpha 0.1, 100 episodes",
-            {
-                "env": make("gridworld"),
-                "policy": make("optimal_policy", gamma=1.0),
-                "n_episodes": 100,
-                "alpha": 0.1,
-                "gamma": 1.0,
-            },
-            points=2,
-            seeds=tuple(range(20)),
+        _prediction_case("the same, episodes cut (truncated) after 6 steps", 0.9, EVERY_START, time_limit=6),
+        _prediction_case(
+            "the slides' 4x3 world from (1,1), the optimal policy, gamma 1, alpha 0.1, 100 episodes", 1.0, None
         ),
     ),
     reference=("rlcourse.td.td0_policy_evaluation",),
