@@ -24,8 +24,8 @@ def compiled(module: str) -> ModuleType | None:
     The answer is kept for the process; ``compiled.cache_clear()`` looks again.  Any other
     import error (a broken kernel module) is raised, not taken for a missing numba.
 
-    >>> os.environ.get("RLCOURSE_NUMBA") == "0" and compiled("_numba_sweeps") is not None
-    False
+    >>> compiled("_no_such_kernels") is None  # a kernel module that is not there: the numpy path
+    True
     """
     if os.environ.get("RLCOURSE_NUMBA", "1") == "0":
         return None
