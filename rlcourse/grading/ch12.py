@@ -30,7 +30,7 @@ import numpy as np
 
 from rlcourse import trajopt
 from rlcourse.grading.chapters import number_question
-from rlcourse.grading.compare import Verdict, array_close, magnitude
+from rlcourse.grading.compare import Verdict, relatively_close
 from rlcourse.grading.questions import FACTORIES, Case, Mistake, Question, make, make_parts, register
 
 __all__ = ["QUESTIONS", "lq_problem"]
@@ -155,10 +155,6 @@ FACTORIES.update(
 )
 
 
-def _close(expected: np.ndarray, got: Any, name: str) -> Verdict:
-    return array_close(expected, got, atol=1e-9 * magnitude(expected), name=name)
-
-
 # ----------------------------------------------------------------------
 # Exercise 12.1: the lecture's sampled gradient, with the right sign and scale
 # ----------------------------------------------------------------------
@@ -207,7 +203,7 @@ SAMPLED_GRADIENT = Question(
     function="sampled_gradient",
     returns=("grad",),
     expected=_expected_gradient,
-    compare=lambda args, expected, got, options: _close(expected["grad"], got, "grad"),
+    compare=lambda args, expected, got, options: relatively_close(expected["grad"], got, "grad"),
     cases=(
         Case("a quadratic in 3 controls, 4 directions, sigma 0.1", _gradient_args("quadratic", 4, 0.1, 3)),
         Case(
@@ -303,7 +299,7 @@ def _plan_compare(args: Mapping[str, Any], expected: dict, got: Any, options: Ma
     if expected.get("not_finite"):  # the mistake of the overflowing exponentials: any NaN or inf in the answer
         g = np.asarray(got, dtype=np.float64) if isinstance(got, np.ndarray) else None
         return Verdict(g is not None and not np.all(np.isfinite(g)))
-    return _close(expected["plan"], got, "plan")
+    return relatively_close(expected["plan"], got, "plan")
 
 
 _SMALL = {"samples": [[1.0, 0.0, -1.0], [2.0, 1.0, 0.0], [0.0, 0.0, 0.0], [-1.0, 3.0, 1.0]]}
@@ -407,7 +403,7 @@ RICCATI = Question(
     function="riccati_cost_to_go",
     returns=("P0",),
     expected=_expected_riccati,
-    compare=lambda args, expected, got, options: _close(expected["P0"], got, "P0"),
+    compare=lambda args, expected, got, options: relatively_close(expected["P0"], got, "P0"),
     cases=(
         Case(
             "x' = x + u, Q = R = Qf = 1, one step (P0 = 1.5 by hand)",

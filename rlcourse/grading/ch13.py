@@ -28,15 +28,11 @@ import numpy as np
 
 from rlcourse.grading._cases import pick_part
 from rlcourse.grading.chapters import choice_question
-from rlcourse.grading.compare import Verdict, array_close, magnitude
+from rlcourse.grading.compare import Verdict, relatively_close
 from rlcourse.grading.questions import FACTORIES, Case, Mistake, Question, make, register
 from rlcourse.policy_gradient import softmax_policy
 
 __all__ = ["QUESTIONS", "reinforce_gradient"]
-
-
-def _close(expected: np.ndarray, got: Any, name: str) -> Verdict:
-    return array_close(expected, got, atol=1e-9 * magnitude(expected), name=name)
 
 
 # ----------------------------------------------------------------------
@@ -69,7 +65,7 @@ def _score_compare(args: Mapping[str, Any], expected: dict, got: Any, options: M
     if expected.get("not_finite"):
         g = np.asarray(got, dtype=np.float64) if isinstance(got, np.ndarray) else None
         return Verdict(g is not None and not np.all(np.isfinite(g)))
-    return _close(expected["score"], got, "score")
+    return relatively_close(expected["score"], got, "score")
 
 
 SCORE = Question(
@@ -232,7 +228,7 @@ REINFORCE_ESTIMATE = Question(
     function="reinforce_estimate",
     returns=("grad",),
     expected=_expected_estimate,
-    compare=lambda args, expected, got, options: _close(expected["grad"], got, "grad"),
+    compare=lambda args, expected, got, options: relatively_close(expected["grad"], got, "grad"),
     cases=(
         Case(
             "4x3 world, gamma 0.9, random preferences, no baseline (zeros)",

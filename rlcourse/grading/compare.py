@@ -389,9 +389,18 @@ def close_to(name: str, rtol: float = 1e-9) -> Callable[..., Verdict]:
     """
 
     def compare(args: Mapping[str, Any], expected: dict, got: Any, options: Mapping[str, Any]) -> Verdict:
-        return array_close(expected[name], got, atol=rtol * magnitude(expected[name]), name=name)
+        return relatively_close(expected[name], got, name, rtol)
 
     return compare
+
+
+def relatively_close(expected: np.ndarray, got: Any, name: str, rtol: float = 1e-9) -> Verdict:
+    """``got`` equal to ``expected`` entry by entry within ``rtol`` times its magnitude (:func:`magnitude`).
+
+    >>> relatively_close(np.array([1e6, 0.0]), np.array([1e6 + 1e-4, 1e-4]), "v").passed
+    True
+    """
+    return array_close(expected, got, atol=rtol * magnitude(expected), name=name)
 
 
 def action_values_close(
