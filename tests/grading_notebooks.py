@@ -7,6 +7,9 @@ from pathlib import Path
 
 import nbformat
 
+#: The course's homework: the student notebooks, and their sources in ``source/``.
+EXERCISES = Path(__file__).resolve().parents[1] / "exercises"
+
 #: The marker lines of a source notebook, which an instructor's answer leaves out.
 MARKERS = ("### BEGIN SOLUTION", "### END SOLUTION", "### HINT:", "### STUB:")
 
@@ -37,15 +40,13 @@ def answered(student: Path, answers: Mapping[str, str] | None = None) -> nbforma
     return nb
 
 
-def standard_submissions(
-    exercises: Path, homework: str, answers: Mapping[str, str]
-) -> dict[str, nbformat.NotebookNode]:
+def standard_submissions(homework: str, answers: Mapping[str, str]) -> dict[str, nbformat.NotebookNode]:
     """The submissions every homework's grading test starts from: its source notebook (``source``, full marks),
     the student notebook as handed out (``blank``), and that one with ``answers`` filled in (``partial``)."""
     return {
-        "source": nbformat.read(exercises / "source" / f"{homework}.ipynb", as_version=4),
-        "blank": nbformat.read(exercises / f"{homework}.ipynb", as_version=4),
-        "partial": answered(exercises / f"{homework}.ipynb", answers),
+        "source": nbformat.read(EXERCISES / "source" / f"{homework}.ipynb", as_version=4),
+        "blank": nbformat.read(EXERCISES / f"{homework}.ipynb", as_version=4),
+        "partial": answered(EXERCISES / f"{homework}.ipynb", answers),
     }
 
 
@@ -58,8 +59,9 @@ def grade_submissions(submissions: Mapping[str, nbformat.NotebookNode], homework
     for name, nb in submissions.items():
         paths.append(folder / f"{name}_{homework}.ipynb")
         nbformat.write(nb, paths[-1])
-    source = Path(__file__).resolve().parents[1] / "exercises" / "source"
-    reports = grade(paths, source, folder / "out", jobs=2, options=options, progress=False, log=lambda line: None)
+    reports = grade(
+        paths, EXERCISES / "source", folder / "out", jobs=2, options=options, progress=False, log=lambda line: None
+    )
     return {r["submission"].split("_")[0]: r for r in reports}
 
 

@@ -713,7 +713,7 @@ def graded(tmp_path_factory: pytest.TempPathFactory) -> dict:
     root = tmp_path_factory.mktemp("hw3")
     sol = solutions(SOURCE / "hw3_rl.ipynb")
     subs = {
-        **standard_submissions(ROOT / "exercises", "hw3_rl", {k: v for k, v in sol.items() if k in PARTIAL}),
+        **standard_submissions("hw3_rl", {k: v for k, v in sol.items() if k in PARTIAL}),
         # ridge with lam added to every entry of X^T X (no other answer uses ridge), and SARSA's target in the
         # Q-learning loop
         "mistake": submission(

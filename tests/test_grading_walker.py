@@ -461,7 +461,7 @@ def graded(tmp_path_factory: pytest.TempPathFactory) -> dict:
     no_fix = sol["walker_project.episode_rewards"].replace("        if foot_x > record:", "        if True:")
     assert no_fix != sol["walker_project.episode_rewards"]
     subs = {
-        **standard_submissions(ROOT / "exercises", "walker_project", {k: v for k, v in sol.items() if k in PARTIAL}),
+        **standard_submissions("walker_project", {k: v for k, v in sol.items() if k in PARTIAL}),
         "mistake": submission({**sol, "walker_project.episode_rewards": no_fix}),
     }
     return grade_submissions(subs, "walker_project", root, OPTIONS)
